@@ -20,10 +20,32 @@ def cmd_synth(args) -> int:
     if args.max_containers:
         kw["max_containers"] = args.max_containers
     w, h = args.size
+    if args.fill_ml:
+        return _synth_fill(args, containers, SceneOptions(**kw), RenderOptions(spp=args.spp, depth=not args.no_depth))
     render_dataset(args.out, containers, n_images=args.scenes, seed=args.seed, split=args.split, width=w, height=h,
                    scene_options=SceneOptions(**kw), render_options=RenderOptions(spp=args.spp, depth=not args.no_depth),
                    images_per_scene=args.images_per_scene, first_scene=args.first_scene,
                    progress=Progress("synth"), rgb_ext=".jpg" if args.jpg else ".png")
+    return 0
+
+
+def _synth_fill(args, containers, scene_options, render_options) -> int:
+    """Fill series: each scene one container at one spot, holding each volume in turn."""
+    from ..conventions import ML_PER_M3
+    from ..errors import InputError
+    from ..synth.render import write_scenes
+    from ..synth.scene import fill_series
+
+    if len(containers) != 1:
+        raise InputError(f"`--fill-ml` renders one container: give exactly one with `--containers`, got {len(containers)}")
+    container = next(iter(containers.values()))
+    volumes = [v / ML_PER_M3 for v in args.fill_ml]
+    w, h = args.size
+    specs = [s for i in range(args.scenes)
+             for s in fill_series(args.seed * 100003 + i, container, volumes, width=w, height=h, options=scene_options)]
+    write_scenes(args.out, containers, specs, n_images=len(specs), split=args.split, render_options=render_options,
+                 images_per_scene=len(volumes), first_scene=args.first_scene, progress=Progress("synth"),
+                 rgb_ext=".jpg" if args.jpg else ".png")
     return 0
 
 
@@ -98,4 +120,7 @@ def register(sub) -> None:
     s.add_argument("--first-scene", type=int, default=1, help="number of the first scene folder (default 1)")
     s.add_argument("--no-depth", action="store_true", help="do not write depth images")
     s.add_argument("--jpg", action="store_true", help="write rgb as JPEG (quality 95) instead of PNG")
+    s.add_argument("--fill-ml", nargs="+", type=float, metavar="ML",
+                   help="render fill series instead: one container (`--containers`, a name or an entry file) standing at "
+                        "one spot holding each volume in turn; `--scenes` such series, each its own spot, camera and light")
     s.set_defaults(func=cmd_synth)

@@ -209,11 +209,18 @@ def render_dataset(out, containers: dict, *, n_images: int, seed: int, split: st
 
     ``progress(i, n)`` is called after each image, if given.
     """
+    pool = list(containers.values())
+    specs = (sample_scene(seed * 100003 + i, pool, width=width, height=height, options=scene_options) for i in range(n_images))
+    write_scenes(out, containers, specs, n_images=n_images, split=split, render_options=render_options,
+                 images_per_scene=images_per_scene, first_scene=first_scene, progress=progress, rgb_ext=rgb_ext)
+
+
+def write_scenes(out, containers: dict, specs, *, n_images: int, split: str = "test", render_options: RenderOptions | None = None,
+                 images_per_scene: int = 10, first_scene: int = 1, progress=None, rgb_ext: str = ".png"):
+    """Render scenes (an iterable of ``n_images`` `SceneSpec`) into a dataset at ``out``, with their ground truth."""
     ids = {c.name: k for k, c in containers.items()}
     writer = DatasetWriter(out, containers)
-    pool = list(containers.values())
-    for i in range(n_images):
-        spec = sample_scene(seed * 100003 + i, pool, width=width, height=height, options=scene_options)
+    for i, spec in enumerate(specs):
         rgb, records, depth = render_frame(spec, render_options)
         for r, inst in zip(records, spec.instances):
             r.obj_id = ids[inst.container.name]

@@ -19,7 +19,7 @@ True
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from ..container import Container
 from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import InputError
 from ..transforms import invert, look_at, rotation_about
+from ..validate import as_scalar
 from .materials import LIQUIDS, Liquid
 
 #: Gap (m) between a container's lowest point and the table: a coplanar bottom z-fights.
@@ -296,3 +297,33 @@ def _sample_camera(rng, instances, placed, width, height, opt):
     camera_from_world = invert(look_at(eye, target))
     elev_real = float(np.degrees(np.arctan2(eye[2] - z_level, np.linalg.norm(eye[:2] - target[:2]))))
     return camera, camera_from_world, elev_real
+
+
+def fill_series(seed, container: Container, volumes, *, width: int, height: int, options: SceneOptions | None = None) -> list:
+    """One container standing upright at one spot, holding each of ``volumes`` (m^3) in turn.
+
+    What a fill calibration photographs: the camera, the pose, the table and the light stay;
+    only the liquid changes (and the sensor noise, drawn anew for each image).
+
+    Examples
+    --------
+    >>> from geolevel import catalog
+    >>> beaker = catalog.load("beaker-250ml")
+    >>> specs = fill_series(3, beaker, [50e-6, 150e-6], width=640, height=480)
+    >>> [round(beaker.volume(s.instances[0].height) * 1e6, 3) for s in specs]
+    [50.0, 150.0]
+    >>> bool(np.array_equal(specs[0].camera_from_world, specs[1].camera_from_world))
+    True
+    """
+    base = options or SceneOptions()
+    opt = replace(base, max_containers=1, p_empty=0.0, p_full=0.0, p_tilted=0.0, p_lying=0.0)
+    spec = sample_scene(seed, [container], width=width, height=height, options=opt)
+    if not spec.instances:
+        raise InputError(f"`container` {container.name!r} could not be placed")
+    inst = spec.instances[0]
+    out = []
+    for k, v in enumerate(volumes):
+        h = container.height_for_volume(as_scalar(f"volumes[{k}]", v, nonnegative=True))
+        men = inst.meniscus if h > 0 else 0.0
+        out.append(replace(spec, instances=(replace(inst, height=float(h), meniscus=float(men)),), seed=(int(seed) * 1009 + k) % 2**32))
+    return out

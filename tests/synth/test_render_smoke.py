@@ -125,3 +125,25 @@ def test_refraction_chain_meets_the_analytic_contact_points(spec, mi):
     hit = (world - Tw[:3, 3]) @ Tw[:3, :3]
     # 256-gon walls: hits sit up to a 2.6 um sagitta off the analytic cylinders.
     assert np.linalg.norm(hit - X, axis=1).max() < 1e-5
+
+
+def test_synth_fill_series_writes_one_scene_per_series(tmp_path, mi):
+    from geolevel.cli import main
+    from geolevel.dataset import Dataset
+
+    out = tmp_path / "fill"
+    assert main(["synth", "--out", str(out), "--scenes", "1", "--seed", "4", "--size", "64x48", "--spp", "2",
+                 "--containers", "beaker-250ml", "--fill-ml", "50", "150", "--no-depth"]) == 0
+    frames = list(Dataset(out).frames("test"))
+    assert [f.scene for f in frames] == ["000001", "000001"]
+    vols = [f.instances[0].truth.volume * 1e6 for f in frames]
+    assert vols == pytest.approx([50.0, 150.0])
+    np.testing.assert_allclose(frames[0].instances[0].camera_from_container, frames[1].instances[0].camera_from_container)
+
+
+def test_synth_fill_series_needs_one_container(tmp_path, capsys):
+    from geolevel.cli import main
+
+    assert main(["synth", "--out", str(tmp_path / "x"), "--scenes", "1", "--seed", "4", "--fill-ml", "50",
+                 "--containers", "beaker-250ml", "tapered-cup"]) == 2
+    assert "exactly one with `--containers`, got 2" in capsys.readouterr().err

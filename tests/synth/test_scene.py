@@ -267,3 +267,29 @@ def test_options_restrict_what_is_drawn():
     for s in scenes(opts, range(10)):
         assert len(s.instances) == 1 and s.lighting == "lab" and s.table == "plain" and s.background == "none"
         assert s.instances[0].liquid.name == "water"
+
+
+def test_fill_series_keeps_the_set_up_and_changes_only_the_liquid():
+    from geolevel.synth.scene import fill_series
+
+    cup = load("tapered-cup")
+    vols = [0.0, 100e-6, 300e-6]
+    specs = fill_series(5, cup, vols, width=320, height=240)
+    assert len(specs) == 3
+    for s, v in zip(specs, vols):
+        assert len(s.instances) == 1 and s.instances[0].pose_name == "upright"
+        assert cup.volume(s.instances[0].height) == pytest.approx(v, abs=1e-12)
+        np.testing.assert_array_equal(s.camera_from_world, specs[0].camera_from_world)
+        np.testing.assert_array_equal(s.instances[0].world_from_container, specs[0].instances[0].world_from_container)
+        assert (s.lighting, s.table, s.light_params) == (specs[0].lighting, specs[0].table, specs[0].light_params)
+    assert specs[0].instances[0].meniscus == 0.0                     # no liquid, no meniscus
+    assert len({s.seed for s in specs}) == 3                          # fresh sensor noise per image
+
+
+def test_fill_series_refuses_a_volume_the_container_cannot_hold():
+    from geolevel.synth.scene import fill_series
+
+    with pytest.raises(InputError, match="more than 'tapered-cup' holds"):
+        fill_series(5, load("tapered-cup"), [1e-3], width=320, height=240)
+    with pytest.raises(InputError, match=r"volumes\[1\]"):
+        fill_series(5, load("tapered-cup"), [1e-5, -1e-5], width=320, height=240)
