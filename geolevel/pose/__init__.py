@@ -1,4 +1,4 @@
-"""Where the container is, without ground truth: the support plane (and, later, poses).
+"""Where the container is, without ground truth: the support plane and the pose on it.
 
 Examples
 --------
@@ -8,6 +8,23 @@ Examples
 [0.0, 0.0, 1.0]
 """
 
+from .initial import (
+    PlanePose,
+    pixel_on_plane,
+    plane_frame,
+    plane_motion,
+    pose_from_box,
+    pose_from_position,
+    pose_on_plane,
+    rest_rotation,
+    rest_transform,
+)
 from .plane import Plane, PlaneFit, PlaneOptions, fit_plane_from_depth, fit_plane_ransac
+from .refine import EdgeEvidence, EdgeLevel, PoseRefinement, RefineOptions, edge_evidence, model_depths, refine_pose, refine_poses
 
-__all__ = ["Plane", "PlaneFit", "PlaneOptions", "fit_plane_from_depth", "fit_plane_ransac"]
+__all__ = [
+    "EdgeEvidence", "EdgeLevel", "Plane", "PlaneFit", "PlaneOptions", "PlanePose", "PoseRefinement", "RefineOptions",
+    "edge_evidence", "fit_plane_from_depth", "fit_plane_ransac", "model_depths", "pixel_on_plane", "plane_frame",
+    "plane_motion", "pose_from_box", "pose_from_position", "pose_on_plane", "refine_pose", "refine_poses",
+    "rest_rotation", "rest_transform",
+]
