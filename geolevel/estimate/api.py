@@ -115,8 +115,14 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     # The inner bottom and the rim are edges of every container, full or empty: hypotheses
     # there would always win, so the level is searched between them.
     interior = (heights >= opt.end_margin) & (heights <= hmax - opt.top_margin)
+    # The caller's range bounds the choice only; the profile's normalisation sees the whole container.
+    in_range = np.ones_like(interior) if opt.height_range is None else (
+        (heights >= opt.height_range[0] - 0.5 * opt.height_step) & (heights <= opt.height_range[1] + 0.5 * opt.height_step))
     usable = (n >= opt.min_points) & interior
-    if not np.any(usable):
+    if not np.any(usable & in_range):
+        if opt.height_range is not None and not np.any(interior & in_range):
+            return failure(R.NO_EDGE, f"`height_range` {opt.height_range[0] * 1e3:.1f}-{opt.height_range[1] * 1e3:.1f} mm "
+                                      f"leaves no level to search in this container (0-{hmax * 1e3:.1f} mm)")
         return failure(R.OCCLUDED, f"fewer than {opt.min_points} contact-line points are visible at any level")
     es = np.median(e[usable]) + NORM_EPS
     cs = np.median(c[usable]) + NORM_EPS
@@ -136,7 +142,7 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     # A line that runs on outside the container is background seen through it, not the level.
     cont = outside_response(ev, curves) / np.maximum(e, NORM_EPS)
     continuation = np.clip(1.0 - opt.continuation_weight * cont, 0.0, 1.0)
-    score = np.where(usable, np.maximum(edge, 0.0) * region_w * continuation, -np.inf)
+    score = np.where(usable & in_range, np.maximum(edge, 0.0) * region_w * continuation, -np.inf)
     j = int(np.argmax(score))
     conf, snr = _confidence(heights, score, j)
     # Fewer visible points than a whole front half (occluded, out of the image): less sure.
@@ -157,6 +163,8 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     if opt.subpixel:
         # Fine pass around the coarse peak, on the same normalisation and baseline.
         lo, hi = max(opt.end_margin, h - opt.height_step), min(hmax - opt.top_margin, h + opt.height_step)
+        if opt.height_range is not None:
+            lo, hi = max(lo, opt.height_range[0]), min(hi, opt.height_range[1])
         fine = np.arange(lo, hi + 1e-12, opt.fine_step)
         _, ef, cf, nf = raw_scores(fine)
         sf = ef / es + opt.contrast_weight * cf / cs - np.interp(fine, heights, base)

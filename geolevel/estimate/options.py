@@ -74,6 +74,10 @@ class EstimatorOptions:
     top_margin : float
         Likewise below the opening (1.5 mm): the rim shows edges in every container, so a
         brimful container is reported as not found or read lower (a known limitation).
+    height_range : (float, float) or None
+        Search the level only between these heights (m, above the inner bottom), when the
+        caller knows roughly where it is (a robot that dispensed a volume, a fill calibration);
+        None searches the whole container (default).
     bezier : BezierOptions
     """
 
@@ -95,6 +99,7 @@ class EstimatorOptions:
     tophat_window: float = 4e-3
     end_margin: float = 1.5e-3
     top_margin: float = 1.5e-3
+    height_range: tuple[float, float] | None = None
     bezier: BezierOptions = field(default_factory=BezierOptions)
 
     def __post_init__(self):
@@ -105,6 +110,14 @@ class EstimatorOptions:
             raise InputError(f"`generators` must be 8 to 2048, got {self.generators}")
         if not 0 <= self.region_weight <= 1:
             raise InputError(f"`region_weight` must be in [0, 1], got {self.region_weight}")
+        if self.height_range is not None:
+            try:
+                lo, hi = (float(v) for v in self.height_range)
+            except (TypeError, ValueError):
+                raise InputError(f"`height_range` must be (low, high) in metres, got {self.height_range!r}") from None
+            if not (0.0 <= lo < hi and hi < float("inf")):
+                raise InputError(f"`height_range` must satisfy 0 <= low < high, got {self.height_range!r}")
+            object.__setattr__(self, "height_range", (lo, hi))
         for name in ("back_weight", "contrast_weight", "contrast_px", "silhouette_margin_px", "tophat_window", "end_margin", "top_margin"):
             if not getattr(self, name) >= 0:
                 raise InputError(f"`{name}` must be >= 0, got {getattr(self, name)}")

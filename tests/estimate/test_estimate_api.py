@@ -160,3 +160,24 @@ def test_estimate_levels_orders_and_occludes():
     assert near.ok and abs(near.height - 0.04) < 0.4e-3
     assert far.status in ("occluded", "too_small", "no_edge", "ok")
     assert far.status != "ok" or far.confidence < 0.5
+
+
+def test_height_range_bounds_the_choice_only():
+    rng = np.random.default_rng(7)
+    c, T = _beaker(), _pose()
+    img = _liquid_image(c, T, 0.04, rng)
+    free = estimate_level(img, CAM, c, T)
+    around = estimate_level(img, CAM, c, T, options=EstimatorOptions(height_range=(0.03, 0.05)))
+    assert free.ok and around.ok
+    assert around.height == pytest.approx(free.height, abs=1e-6)
+    away = estimate_level(img, CAM, c, T, options=EstimatorOptions(height_range=(0.055, 0.08)))
+    assert not away.ok or 0.055 - 1e-9 <= away.height <= 0.08 + 1e-9
+    none = estimate_level(img, CAM, c, T, options=EstimatorOptions(height_range=(0.2, 0.3)))
+    assert none.status == "no_edge" and "`height_range` 200.0-300.0 mm leaves no level" in none.reason
+
+
+@pytest.mark.parametrize("rng_value, match", [((0.05, 0.01), "low < high"), ((-0.01, 0.02), "low < high"),
+                                              (("a", 0.02), r"\(low, high\)"), ((0.01,), r"\(low, high\)")])
+def test_height_range_validation(rng_value, match):
+    with pytest.raises(InputError, match=match):
+        EstimatorOptions(height_range=rng_value)
