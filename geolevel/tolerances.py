@@ -43,3 +43,8 @@ UNDISTORT_TOL_PX = 1e-10
 #: depth_scale values at or below this are read as metres per unit, above as mm per unit:
 #: a 16-bit depth PNG at <= 0.01 mm per unit would cap at 655 mm, implausible for any sensor.
 DEPTH_SCALE_M_MAX = 0.01
+
+#: Largest angle between up and a container's axis for fill calibration's upright volume model:
+#: a cylinder's volume below a plane through a given axis point does not depend on the tilt
+#: (until the plane meets the bottom); a 10-degree frustum's changes by < 0.1 % at 2 degrees.
+FILL_MAX_TILT_RAD = 0.035

@@ -149,6 +149,9 @@ def register(sub) -> None:
     s.add_argument("--margin-mm", type=float, default=10.0, help="white margin around the squares, mm (default 10)")
     s.set_defaults(func=cmd_board)
 
-    calibrate = sub.add_parser("calibrate", help="calibrate a camera (and more, see its subcommands)")
+    calibrate = sub.add_parser("calibrate", help="calibrate a camera from board images, or a container entry from images of known volumes")
     group = calibrate.add_subparsers(dest="calibrate_command", required=True)
     _register_calibrate_camera(group)
+    from .fill_cmds import register_calibrate_fill
+
+    register_calibrate_fill(group)

@@ -1,0 +1,609 @@
+"""Fill calibration: correct a container's entry from images of it holding known volumes.
+
+A new container's entry is rarely exact: the inner bottom sits a few mm higher than the
+outside suggests, the wall is thicker than nominal, a drawing's scale is off. Each image of the
+container holding a known (pipetted or weighed) volume gives one equation: the volume below
+the level the estimator sees must equal the known one. The uncertain parameters
+
+- ``bottom``: offset (m) added to the inner bottom's height,
+- ``wall``: offset (m) added to the wall thickness,
+- ``scale``: factor on every dimension,
+
+are fitted with CasADi/IPOPT by weighted least squares, each with a Gaussian prior around the
+entry (its sigma in `FillCalibrationOptions`). A parameter the images do not determine (its
+posterior sigma near its prior's) is held at the entry and reported as not identifiable, the
+least determined first, and the rest refitted: left free, it would drift with the noise and move
+parts of the model the images never saw (a scale that lifts the rim, say).
+Volumes below a level only see the cavity's cross-section and its bottom, so for a straight
+cylinder ``wall`` and ``scale`` trade against each other: a cylinder's cross-section and bottom
+are what calibration can pin.
+
+The observation of an image is the liquid surface's height ``z`` (m) on the container's axis in
+the container frame (origin at the outer bottom): it hardly depends on the uncertain
+parameters (the front and back halves of the contact line move in opposite directions when the
+radius changes), so the images are measured once with the entry, refitted, and measured again
+with the updated entry until the parameters settle (``rounds``). The volume model is the
+upright cavity's closed form, so the container must stand upright (``FILL_MAX_TILT_RAD``).
+
+Examples
+--------
+>>> from geolevel.container import cylinder
+>>> true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+>>> entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0015, bottom=0.0015)
+>>> samples = [FillSample(f"img{i}", true.volume(h), 0.004 + h) for i, h in enumerate((0.02, 0.05, 0.08))]
+>>> cal = fit_fill(entry, samples, FillCalibrationOptions(parameters=("bottom", "wall")))
+>>> cal.ok, round(cal.parameters["bottom"] * 1e3, 1), round(cal.parameters["wall"] * 1e3, 1)
+(True, 2.5, 0.5)
+>>> round(float(cal.container.spec["bottom"]), 1), round(float(cal.container.spec["wall"]), 1)
+(4.0, 2.0)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..container.model import Container
+from ..container.spec import from_spec
+from ..conventions import ML_PER_M3, MM_PER_M
+from ..errors import InputError
+from ..tolerances import FILL_MAX_TILT_RAD
+from ..validate import as_direction, as_scalar
+
+#: The parameters a fill calibration can fit, in this order.
+PARAMETERS = ("bottom", "wall", "scale")
+
+#: A fitted parameter this many prior sigmas from the entry means the images and the entry
+#: disagree (wrong levels, wrong volumes or the wrong container), not that the entry is refined.
+PRIOR_BOUND = 4.0
+
+#: Samples whose volume residual after the fit exceeds this many sigmas are named as outliers.
+OUTLIER_SIGMAS = 3.0
+
+_KINDS = ("cylinder", "frustum", "box")
+
+
+@dataclass(frozen=True)
+class FillCalibrationOptions:
+    """How a fill calibration weighs its evidence; the defaults suit a lab container.
+
+    Attributes
+    ----------
+    parameters : tuple of str
+        Which of ``"bottom"``, ``"wall"``, ``"scale"`` to fit (default all three); the others
+        stay at the entry.
+    prior_bottom_sigma : float
+        Prior sigma (m) of the bottom offset (default 5 mm: a moulded or blown base is rarely
+        further off than that).
+    prior_wall_sigma : float
+        Prior sigma (m) of the wall offset (default 1.5 mm).
+    prior_scale_sigma : float
+        Prior sigma of the scale (default 0.03: a drawing or a ruler reading 3 % off).
+    volume_sigma : float
+        Relative sigma of the known volumes (default 0.01: a pipette or a balance).
+    level_sigma : float
+        Sigma (m) of the level the estimator reads (default 0.5 mm, its median error on rendered
+        scenes with known pose).
+    min_confidence : float
+        Images whose estimate has a lower confidence are rejected with the reason (default 0.05:
+        inside the search window a level rarely stands out as clearly as in a whole container).
+    rounds : int
+        Measure-and-refit rounds over the images (default 3); stops early when the parameters
+        change by less than 0.01 mm.
+    identifiable_ratio : float
+        A parameter counts as determined by the images when its posterior sigma is below this
+        fraction of its prior sigma (default 0.5).
+    window_sigmas : float
+        The level of each image is searched within this many sigmas of where the entry and its
+        priors put the known volume (default 4): an edge far from any level the container
+        could show for that volume (the rim, a shadow) is not taken for it.
+    """
+
+    parameters: tuple[str, ...] = PARAMETERS
+    prior_bottom_sigma: float = 0.005
+    prior_wall_sigma: float = 0.0015
+    prior_scale_sigma: float = 0.03
+    volume_sigma: float = 0.01
+    level_sigma: float = 0.0005
+    min_confidence: float = 0.05
+    rounds: int = 3
+    identifiable_ratio: float = 0.5
+    window_sigmas: float = 4.0
+
+    def __post_init__(self):
+        params = tuple(self.parameters)
+        bad = [p for p in params if p not in PARAMETERS]
+        if bad or not params or len(set(params)) != len(params):
+            raise InputError(f"`parameters` must be distinct names among {list(PARAMETERS)}, got {list(params)}")
+        object.__setattr__(self, "parameters", params)
+        for name in ("prior_bottom_sigma", "prior_wall_sigma", "prior_scale_sigma", "volume_sigma", "level_sigma"):
+            if not as_scalar(name, getattr(self, name)) > 0:
+                raise InputError(f"`{name}` must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 <= as_scalar("min_confidence", self.min_confidence) <= 1.0:
+            raise InputError(f"`min_confidence` must be in [0, 1], got {self.min_confidence!r}")
+        if not isinstance(self.rounds, int) or self.rounds < 1:
+            raise InputError(f"`rounds` must be an int >= 1, got {self.rounds!r}")
+        if not as_scalar("window_sigmas", self.window_sigmas) > 0:
+            raise InputError(f"`window_sigmas` must be > 0, got {self.window_sigmas!r}")
+        if not 0.0 < as_scalar("identifiable_ratio", self.identifiable_ratio) < 1.0:
+            raise InputError(f"`identifiable_ratio` must be in (0, 1), got {self.identifiable_ratio!r}")
+
+    def prior_sigma(self, name: str) -> float:
+        """The prior sigma of one parameter (m for offsets, unitless for the scale)."""
+        return {"bottom": self.prior_bottom_sigma, "wall": self.prior_wall_sigma, "scale": self.prior_scale_sigma}[name]
+
+
+@dataclass(frozen=True)
+class FillSample:
+    """One image's evidence: a known volume and the level seen.
+
+    Attributes
+    ----------
+    name : str
+        Which image (for messages and reports).
+    volume : float
+        Known liquid volume (m^3).
+    level_z : float
+        Height (m) of the liquid surface on the container's axis, in the container frame (from
+        the outer bottom), as the estimator reads it.
+    """
+
+    name: str
+    volume: float
+    level_z: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "volume", as_scalar("volume", self.volume, nonnegative=True))
+        object.__setattr__(self, "level_z", as_scalar("level_z", self.level_z))
+
+
+@dataclass(frozen=True)
+class FillCalibration:
+    """A fill calibration's outcome.
+
+    Attributes
+    ----------
+    ok : bool
+    reason : str
+        Why not ok, or what was found not identifiable.
+    container : Container
+        The calibrated container (the entry's own when not ok).
+    parameters : dict of str to float
+        Fitted ``bottom`` / ``wall`` offsets (m) and ``scale``; fixed ones at 0 / 0 / 1.
+    sigma : dict of str to float
+        Posterior sigma of each fitted parameter (Gauss-Newton at the optimum).
+    identifiable : dict of str to bool
+        Whether the images determined each fitted parameter (see ``identifiable_ratio``).
+    samples : tuple of FillSample
+        The evidence used (last round's levels).
+    rejected : tuple of (str, str)
+        ``(image name, reason)`` of the images not used.
+    volume_error_before, volume_error_after : (N,) float64 arrays
+        Predicted minus known volume (m^3) per sample, with the entry and with the calibration.
+    solver_status : str
+        IPOPT's return status of the last fit.
+    rounds : int
+        Measure-and-refit rounds run.
+    """
+
+    ok: bool
+    reason: str
+    container: Container
+    parameters: dict
+    sigma: dict = field(default_factory=dict)
+    identifiable: dict = field(default_factory=dict)
+    samples: tuple = ()
+    rejected: tuple = ()
+    volume_error_before: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    volume_error_after: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    solver_status: str = ""
+    rounds: int = 0
+
+    def summary(self) -> dict:
+        """Figures for people and JSON: offsets in mm, volume errors in mL."""
+        def ml(a):
+            return [round(float(v) * ML_PER_M3, 3) for v in a]
+
+        return {
+            "ok": self.ok, "reason": self.reason, "solver_status": self.solver_status, "rounds": self.rounds,
+            "bottom_offset_mm": round(self.parameters.get("bottom", 0.0) * MM_PER_M, 3),
+            "wall_offset_mm": round(self.parameters.get("wall", 0.0) * MM_PER_M, 3),
+            "scale": round(self.parameters.get("scale", 1.0), 5),
+            "sigma": {k: round(v * (1 if k == "scale" else MM_PER_M), 4) for k, v in self.sigma.items()},
+            "identifiable": dict(self.identifiable),
+            "samples": [s.name for s in self.samples], "rejected": [list(r) for r in self.rejected],
+            "volume_error_before_ml": ml(self.volume_error_before), "volume_error_after_ml": ml(self.volume_error_after),
+        }
+
+
+def _dims_m(container: Container) -> dict:
+    spec = container.spec
+    if container.kind not in _KINDS:
+        raise InputError(
+            f"`container` {container.name!r} is a {container.kind!r} entry: fill calibration fits the dimensions of "
+            f"{list(_KINDS)} entries only"
+        )
+    keys = {"cylinder": ("outer_radius", "height", "wall", "bottom"),
+            "frustum": ("bottom_outer_radius", "top_outer_radius", "height", "wall", "bottom"),
+            "box": ("width", "depth", "height", "wall", "bottom")}[container.kind]
+    return {k: float(spec[k]) / MM_PER_M for k in keys}
+
+
+def _volume_expr(kind: str, dims: dict, closed: bool, theta: dict, z):
+    """Volume (m^3) below the plane at axis height ``z`` for the parameters ``theta`` (CasADi or float)."""
+    import casadi as ca
+
+    s, dw, db = theta["scale"], theta["wall"], theta["bottom"]
+    H = s * dims["height"]
+    w = s * dims["wall"] + dw
+    b = s * dims["bottom"] + db
+    top = H - w if closed else H
+    L = ca.fmin(ca.fmax(z - b, 0.0), top - b)
+    if kind == "box":
+        return (s * dims["width"] - 2 * w) * (s * dims["depth"] - 2 * w) * L
+    R0 = s * dims.get("bottom_outer_radius", dims.get("outer_radius"))
+    R1 = s * dims.get("top_outer_radius", dims.get("outer_radius"))
+    k = (R1 - R0) / H
+    r_b = R0 + k * b - w * ca.sqrt(1 + k * k)
+    return np.pi * (r_b * r_b * L + r_b * k * L * L + k * k * L * L * L / 3.0)
+
+
+def _updated(container: Container, dims: dict, theta: dict, extra_fields: dict) -> Container:
+    s = theta["scale"]
+    spec = dict(container.spec)
+    for key, v in dims.items():
+        spec[key] = v * s
+    spec["wall"] = dims["wall"] * s + theta["wall"]
+    spec["bottom"] = dims["bottom"] * s + theta["bottom"]
+    for key in dims:
+        spec[key] = float(round(spec[key] * MM_PER_M, 4))
+    spec.update(extra_fields)
+    return from_spec(spec, source=f"fill calibration of {container.name!r}")
+
+
+def check_consistent(samples, options: FillCalibrationOptions | None = None) -> None:
+    """Raise when the samples contradict each other: more liquid at a clearly lower level.
+
+    "Clearly" is beyond the known volumes' and the levels' sigmas (3 sigma of each).
+
+    Raises
+    ------
+    InputError
+        Naming both images and their volumes and levels.
+
+    Examples
+    --------
+    >>> check_consistent([FillSample("a.png", 100e-6, 0.05), FillSample("b.png", 150e-6, 0.03)])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `samples` contradict each other: 'b.png' holds more liquid (150.0 mL) than 'a.png' (100.0 mL) at a lower level (30.00 vs 50.00 mm)
+    """
+    opt = options or FillCalibrationOptions()
+    for a in samples:
+        for b in samples:
+            more = b.volume > a.volume * (1 + 3 * opt.volume_sigma)
+            lower = b.level_z < a.level_z - 3 * opt.level_sigma
+            if more and lower:
+                raise InputError(
+                    f"`samples` contradict each other: {b.name!r} holds more liquid ({b.volume * ML_PER_M3:.1f} mL) than "
+                    f"{a.name!r} ({a.volume * ML_PER_M3:.1f} mL) at a lower level "
+                    f"({b.level_z * MM_PER_M:.2f} vs {a.level_z * MM_PER_M:.2f} mm)"
+                )
+
+
+def fit_fill(container: Container, samples, options: FillCalibrationOptions | None = None) -> FillCalibration:
+    """Fit the uncertain parameters of an entry to known volumes at measured levels.
+
+    Parameters
+    ----------
+    container : Container
+        The entry to correct: a cylinder, frustum or box.
+    samples : sequence of FillSample
+        At least two, at least one with liquid.
+    options : FillCalibrationOptions
+
+    Returns
+    -------
+    FillCalibration
+        ``ok`` False with the reason when IPOPT fails; the container then is the entry's.
+
+    Raises
+    ------
+    InputError
+        Too few samples, a sample above the brim, contradicting samples, an unsupported kind.
+
+    Examples
+    --------
+    >>> from geolevel.container import box
+    >>> true = box("f", width=0.06, depth=0.03, height=0.1, wall=0.0012, bottom=0.004)
+    >>> entry = box("f", width=0.06, depth=0.03, height=0.1, wall=0.0012, bottom=0.0015)
+    >>> s = [FillSample(str(h), true.volume(h), 0.004 + h) for h in (0.01, 0.04)]
+    >>> cal = fit_fill(entry, s, FillCalibrationOptions(parameters=("bottom",)))
+    >>> round(cal.parameters["bottom"] * 1e3, 1), cal.identifiable
+    (2.5, {'bottom': True})
+    """
+    opt = options or FillCalibrationOptions()
+    samples = tuple(samples)
+    if not all(isinstance(s, FillSample) for s in samples):
+        raise InputError("`samples` must be FillSample objects")
+    if len(samples) < 2:
+        raise InputError(f"`samples` must hold at least 2 images with known volumes, got {len(samples)}")
+    if not any(s.volume > 0 for s in samples):
+        raise InputError("`samples` are all empty: at least one image must hold liquid")
+    dims = _dims_m(container)
+    closed = bool(container.spec.get("closed", False))
+    check_consistent(samples, opt)
+
+    theta = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
+    before = _volume_errors(container, dims, closed, theta, samples)
+    free, held = list(opt.parameters), []
+    while True:
+        fitted, ratio, status, success = _solve(container, dims, closed, samples, tuple(free), opt)
+        if not success:
+            return FillCalibration(False, f"IPOPT did not converge ({status})", container, dict(theta),
+                                   samples=samples, volume_error_before=before, volume_error_after=before, solver_status=status)
+        worst = int(np.argmax(ratio))
+        if ratio[worst] < opt.identifiable_ratio or len(free) == 1:
+            break
+        # Not determined by the images: held at the entry rather than left to drift with the noise.
+        held.append(free.pop(worst))
+    sigma = {p: float(ratio[i] * opt.prior_sigma(p)) for i, p in enumerate(free)}
+    ident = {p: bool(ratio[i] < opt.identifiable_ratio) for i, p in enumerate(free)}
+    ident.update({p: False for p in held})
+    after = _volume_errors(container, dims, closed, fitted, samples)
+    base = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
+    at_bound = [p for p in free if abs(fitted[p] - base[p]) >= (PRIOR_BOUND - 1e-3) * opt.prior_sigma(p)]
+    if at_bound:
+        return FillCalibration(False, f"{', '.join(at_bound)} would move more than {PRIOR_BOUND:g} prior sigmas from the "
+                                      f"entry: the levels read and the known volumes disagree with it (check the images, "
+                                      f"the volumes and the container)", container, fitted, sigma, ident, samples, (),
+                               before, after, status)
+    record = {"method": "fill", "samples": [s.name for s in samples],
+              "bottom_offset_mm": round(fitted["bottom"] * MM_PER_M, 4), "wall_offset_mm": round(fitted["wall"] * MM_PER_M, 4),
+              "scale": round(fitted["scale"], 6), "fitted": list(free), "held_at_entry": held,
+              "volume_rms_ml_before": round(float(np.sqrt(np.mean(before ** 2))) * ML_PER_M3, 3),
+              "volume_rms_ml_after": round(float(np.sqrt(np.mean(after ** 2))) * ML_PER_M3, 3)}
+    try:
+        calibrated = _updated(container, dims, fitted, {"calibration": record})
+    except InputError as err:
+        return FillCalibration(False, f"the fitted parameters give no valid container: {err}", container, fitted,
+                               sigma, ident, samples, (), before, before, status)
+    notes = []
+    sig = np.array([_volume_sigma(container, dims, closed, smp, opt) for smp in samples])
+    outliers = [f"{smp.name} ({e / sg:+.1f} sigma)" for smp, e, sg in zip(samples, after, sig) if abs(e) > OUTLIER_SIGMAS * sg]
+    if outliers:
+        notes.append(f"residuals beyond {OUTLIER_SIGMAS:g} sigma, check these readings: {', '.join(outliers)}")
+    if held:
+        notes.append(f"not identifiable from these images, held at the entry: {', '.join(held)}")
+    weak = [p for p in free if not ident[p]]
+    if weak:
+        notes.append(f"weakly determined (near its prior): {', '.join(weak)}")
+    return FillCalibration(True, "; ".join(notes), calibrated, fitted, sigma, ident, samples, (), before, after, status)
+
+
+def _solve(container, dims, closed, samples, free, opt):
+    """One weighted least-squares fit of the ``free`` parameters: (values, posterior/prior sigma, status, ok)."""
+    import casadi as ca
+
+    x = ca.SX.sym("x", len(free))
+    theta = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
+    sym = dict(theta)
+    for i, p in enumerate(free):
+        sym[p] = theta[p] + x[i] * opt.prior_sigma(p)   # x is each parameter in prior sigmas
+    residuals = [(_volume_expr(container.kind, dims, closed, sym, s.level_z) - s.volume) / _volume_sigma(container, dims, closed, s, opt)
+                 for s in samples]
+    r = ca.vertcat(*residuals, x)
+    J = ca.Function("J", [x], [ca.jacobian(r, x)])
+    solver = ca.nlpsol("fill", "ipopt", {"x": x, "f": 0.5 * ca.dot(r, r)},
+                       {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+                        "ipopt.max_iter": 200})
+    # Bounded at PRIOR_BOUND sigmas: beyond, the images contradict the entry rather than refine it.
+    sol = solver(x0=np.zeros(len(free)), lbx=-PRIOR_BOUND, ubx=PRIOR_BOUND)
+    stats = solver.stats()
+    xs = np.asarray(sol["x"], dtype=np.float64).ravel()
+    fitted = dict(theta)
+    for i, p in enumerate(free):
+        fitted[p] = float(theta[p] + xs[i] * opt.prior_sigma(p))
+    Jx = np.asarray(J(xs), dtype=np.float64)
+    ratio = np.sqrt(np.clip(np.diag(np.linalg.pinv(Jx.T @ Jx)), 0.0, None))
+    return fitted, ratio, str(stats["return_status"]), bool(stats["success"])
+
+
+def _volume_sigma(container, dims, closed, sample, opt) -> float:
+    """Sigma (m^3) of one sample's volume equation: the known volume's and the level's."""
+    area = _area(container, dims, closed, sample.level_z)
+    return float(np.hypot(opt.volume_sigma * sample.volume, area * opt.level_sigma)) + 1e-12
+
+
+def _area(container, dims, closed, z) -> float:
+    """Cross-section (m^2) of the entry's cavity at axis height z: dV/dz, for the level's sigma."""
+    t = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
+    dz = 1e-4
+    v1 = float(_volume_expr(container.kind, dims, closed, t, z + dz))
+    v0 = float(_volume_expr(container.kind, dims, closed, t, z - dz))
+    return max((v1 - v0) / (2 * dz), 0.0)
+
+
+def _volume_errors(container, dims, closed, theta, samples) -> np.ndarray:
+    return np.array([float(_volume_expr(container.kind, dims, closed, theta, s.level_z)) - s.volume for s in samples])
+
+
+def expected_level(container: Container, volume: float, options: FillCalibrationOptions | None = None) -> tuple[float, float]:
+    """Where the entry puts a known volume: ``(height above the inner bottom, sigma)`` (m).
+
+    The sigma propagates the priors of the parameters being fitted and the level's own sigma
+    through the upright volume model (``dz = -dV/dtheta / dV/dz``).
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    >>> h, s = expected_level(c, 100e-6)
+    >>> round(h * 1e3, 2), round(s * 1e3, 2)
+    (28.03, 5.84)
+    """
+    opt = options or FillCalibrationOptions()
+    dims = _dims_m(container)
+    closed = bool(container.spec.get("closed", False))
+    v = min(as_scalar("volume", volume, nonnegative=True), container.capacity())
+    h = container.height_for_volume(v)
+    z = container.inner_bottom() + h
+    area = max(_area(container, dims, closed, z), 1e-12)
+    var = opt.level_sigma ** 2
+    base = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
+    for p in opt.parameters:
+        step = 1e-3 * opt.prior_sigma(p)
+        t = dict(base)
+        t[p] += step
+        dv = (float(_volume_expr(container.kind, dims, closed, t, z)) - v) / step
+        var += (dv / area * opt.prior_sigma(p)) ** 2
+    return float(h), float(np.sqrt(var))
+
+
+def level_on_axis(container: Container, height: float, up_in_container) -> float:
+    """Where a liquid plane at ``height`` above the inner bottom crosses the axis: z (m), container frame.
+
+    Raises
+    ------
+    InputError
+        ``up_in_container`` more than `FILL_MAX_TILT_RAD` from the axis.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    >>> round(level_on_axis(c, 0.03, [0, 0, 1]), 6)
+    0.034
+    """
+    u = as_direction("up_in_container", up_in_container)
+    tilt = float(np.arccos(np.clip(u[2], -1.0, 1.0)))
+    if tilt > FILL_MAX_TILT_RAD:
+        raise InputError(
+            f"`up_in_container` is {np.degrees(tilt):.1f} deg from the container's axis: fill calibration needs the "
+            f"container upright (within {np.degrees(FILL_MAX_TILT_RAD):.1f} deg)"
+        )
+    _, offset = container.liquid_plane(height, u)
+    return float(offset / u[2])
+
+
+@dataclass(frozen=True)
+class FillImage:
+    """One calibration image: the container holding a known volume, and its pose.
+
+    Attributes
+    ----------
+    name : str
+        For messages (the file name).
+    image : (H, W, 3) uint8 array
+    camera : Camera
+    camera_from_container : (4, 4) float64 array
+    volume : float
+        Known volume (m^3).
+    up_in_camera : (3,) float64 array or None
+        Default: the container's axis.
+    placements : sequence of (Container, camera_from_container)
+        Other containers in the image (occluders), if any.
+    """
+
+    name: str
+    image: np.ndarray
+    camera: object
+    camera_from_container: np.ndarray
+    volume: float
+    up_in_camera: np.ndarray | None = None
+    placements: tuple = ()
+
+
+def observe(container: Container, item: FillImage, options: FillCalibrationOptions | None = None,
+            estimator_options=None) -> tuple[FillSample | None, str]:
+    """The level one image shows, as a `FillSample`; or ``(None, reason)`` when there is none.
+
+    The level is searched within ``window_sigmas`` of where the entry puts the known volume
+    (`expected_level`).
+
+    Raises
+    ------
+    InputError
+        The container is not upright in the image.
+    """
+    from dataclasses import replace
+
+    from ..estimate.api import estimate_levels
+    from ..estimate.options import EstimatorOptions
+
+    opt = options or FillCalibrationOptions()
+    T = np.asarray(item.camera_from_container, dtype=np.float64)
+    placements = [(container, T), *item.placements]
+    h0, sigma = expected_level(container, item.volume, opt)
+    window = (max(0.0, h0 - opt.window_sigmas * sigma), h0 + opt.window_sigmas * sigma)
+    est_opt = replace(estimator_options or EstimatorOptions(), height_range=window)
+    est = estimate_levels(item.image, item.camera, placements, item.up_in_camera, est_opt)[0]
+    if not est.ok:
+        return None, f"no estimate ({est.status}: {est.reason})"
+    if est.confidence < opt.min_confidence:
+        return None, f"confidence {est.confidence:.2f} below {opt.min_confidence:.2f}"
+    up_c = T[:3, 2] if item.up_in_camera is None else as_direction("up_in_camera", item.up_in_camera)
+    try:
+        z = level_on_axis(container, est.height, T[:3, :3].T @ up_c)
+    except InputError as err:
+        raise InputError(f"{item.name}: {err}") from None
+    return FillSample(item.name, item.volume, z), ""
+
+
+def calibrate_fill(container: Container, images, options: FillCalibrationOptions | None = None,
+                   estimator_options=None) -> FillCalibration:
+    """Calibrate an entry from images of the container holding known volumes.
+
+    Measures each image's level with the estimator, fits (`fit_fill`), and measures again with
+    the updated entry, ``options.rounds`` times at most. Images without a usable estimate are
+    listed in ``rejected`` with their reasons, never dropped silently.
+
+    Parameters
+    ----------
+    container : Container
+        The entry to correct.
+    images : sequence of FillImage
+    options : FillCalibrationOptions
+    estimator_options : EstimatorOptions, optional
+
+    Returns
+    -------
+    FillCalibration
+        ``volume_error_before`` is the entry's error on the first round's levels.
+
+    Raises
+    ------
+    InputError
+        Fewer than two usable images (naming the rejected ones and why), contradicting volumes.
+    """
+    opt = options or FillCalibrationOptions()
+    images = tuple(images)
+    if not all(isinstance(i, FillImage) for i in images):
+        raise InputError("`images` must be FillImage objects")
+    for item in images:
+        as_scalar(f"{item.name}: volume", item.volume, nonnegative=True)
+        if item.volume > container.capacity() * (1 + 3 * opt.volume_sigma):
+            raise InputError(f"{item.name}: `volume` {item.volume * ML_PER_M3:.1f} mL is more than the entry "
+                             f"{container.name!r} holds ({container.capacity() * ML_PER_M3:.1f} mL)")
+    current, first_before, cal, rounds = container, None, None, 0
+    for _ in range(opt.rounds):
+        samples, rejected = [], []
+        for item in images:
+            s, why = observe(current, item, opt, estimator_options)
+            (samples.append(s) if s is not None else rejected.append((item.name, why)))
+        if len(samples) < 2:
+            detail = "; ".join(f"{n}: {w}" for n, w in rejected)
+            raise InputError(f"`images`: only {len(samples)} of {len(images)} images give a level ({detail})")
+        new = fit_fill(container, samples, opt)
+        rounds += 1
+        if first_before is None:
+            first_before = new.volume_error_before
+        moved = cal is None or max(abs(new.parameters[p] - cal.parameters[p]) * (1 if p == "scale" else MM_PER_M)
+                                    for p in opt.parameters) > 0.01
+        cal = FillCalibration(new.ok, new.reason, new.container, new.parameters, new.sigma, new.identifiable,
+                              new.samples, tuple(rejected), first_before, new.volume_error_after, new.solver_status, rounds)
+        if not new.ok or not moved:
+            break
+        current = new.container
+    return cal

@@ -1,0 +1,230 @@
+"""Fill calibration: the fit on synthetic levels, its bad input, and the whole chain on rendered images."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from geolevel import catalog
+from geolevel.calibrate.fill import (
+    FillCalibrationOptions,
+    FillImage,
+    FillSample,
+    calibrate_fill,
+    check_consistent,
+    fit_fill,
+    level_on_axis,
+)
+from geolevel.calibrate.fill_inputs import images_from_dataset, images_from_samples_file
+from geolevel.container import box, cylinder, frustum
+from geolevel.container.spec import from_spec
+from geolevel.dataset import Dataset
+from geolevel.errors import DatasetError, InputError, MissingFileError
+
+DATA = Path(__file__).resolve().parents[2] / "data" / "calibration" / "beaker-250ml"
+
+
+def samples_of(true, heights, rng=None, level_sigma=0.0, volume_sigma=0.0):
+    rng = np.random.default_rng(rng)
+    out = []
+    for k, h in enumerate(heights):
+        z = true.inner_bottom() + h + rng.normal() * level_sigma
+        v = true.volume(h) * (1 + rng.normal() * volume_sigma)
+        out.append(FillSample(f"img{k}", v, z))
+    return out
+
+
+def test_cylinder_bottom_and_wall_recovered_from_exact_levels():
+    true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0028, bottom=0.0045)
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    cal = fit_fill(entry, samples_of(true, (0.015, 0.045, 0.075)), FillCalibrationOptions(parameters=("bottom", "wall")))
+    assert cal.ok and cal.solver_status == "Solve_Succeeded"
+    assert cal.identifiable == {"bottom": True, "wall": True}
+    assert cal.container.spec["bottom"] == pytest.approx(4.5, abs=0.05)
+    assert cal.container.spec["wall"] == pytest.approx(2.8, abs=0.05)
+    assert np.abs(cal.volume_error_after).max() < 0.05 * np.abs(cal.volume_error_before).max()
+
+
+def test_frustum_with_noise_gets_volumes_within_one_percent():
+    true = frustum("cup", bottom_outer_radius=0.03, top_outer_radius=0.043, height=0.146, wall=0.004, bottom=0.017)
+    entry = frustum("cup", bottom_outer_radius=0.03, top_outer_radius=0.043, height=0.146, wall=0.003, bottom=0.014)
+    cal = fit_fill(entry, samples_of(true, (0.02, 0.05, 0.08, 0.11), rng=1, level_sigma=3e-4, volume_sigma=0.005))
+    assert cal.ok
+    check = [0.03, 0.07, 0.1, 0.12]
+    err = [cal.container.volume(h + true.inner_bottom() - cal.container.inner_bottom()) / true.volume(h) - 1 for h in check]
+    assert np.abs(err).max() < 0.01
+
+
+def test_box_bottom_offset_and_closed_top():
+    true = box("f", width=0.0774, depth=0.0354, height=0.1012, wall=0.0012, bottom=0.004, closed=True)
+    entry = box("f", width=0.0774, depth=0.0354, height=0.1012, wall=0.0012, bottom=0.0012, closed=True)
+    cal = fit_fill(entry, samples_of(true, (0.01, 0.05, 0.09)), FillCalibrationOptions(parameters=("bottom",)))
+    assert cal.container.spec["bottom"] == pytest.approx(4.0, abs=0.03)
+    assert cal.container.spec["closed"] is True
+
+
+def test_straight_cylinder_cannot_tell_scale_from_wall():
+    true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    cal = fit_fill(true, samples_of(true, (0.02, 0.05, 0.08)))
+    assert cal.identifiable["bottom"] is True
+    assert cal.identifiable["scale"] is False
+    assert "not identifiable" in cal.reason and "scale" in cal.reason
+    assert cal.parameters["scale"] == pytest.approx(1.0, abs=1e-3)  # held at the entry, not drifting
+
+
+def test_a_single_level_leaves_the_cross_section_open():
+    true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    cal = fit_fill(true, samples_of(true, (0.05, 0.05)), FillCalibrationOptions(parameters=("bottom", "wall")))
+    assert not all(cal.identifiable.values())
+
+
+def test_contradicting_volumes_name_both_images():
+    s = [FillSample("a.png", 100e-6, 0.05), FillSample("b.png", 150e-6, 0.03)]
+    with pytest.raises(InputError, match=r"'b.png' holds more liquid .* than 'a.png'"):
+        check_consistent(s)
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    with pytest.raises(InputError, match="contradict"):
+        fit_fill(entry, s)
+    check_consistent([FillSample("a", 100e-6, 0.05), FillSample("b", 100.5e-6, 0.0499)])  # within the noise
+
+
+@pytest.mark.parametrize("samples, match", [
+    ([FillSample("a", 1e-5, 0.01)], "at least 2"),
+    ([FillSample("a", 0.0, 0.0), FillSample("b", 0.0, 0.0)], "all empty"),
+    ([("a", 1e-5, 0.01), ("b", 2e-5, 0.02)], "FillSample"),
+])
+def test_bad_samples(samples, match):
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    with pytest.raises(InputError, match=match):
+        fit_fill(entry, samples)
+
+
+def test_negative_volume_names_the_field():
+    with pytest.raises(InputError, match="volume"):
+        FillSample("a", -1e-6, 0.01)
+
+
+def test_mesh_entries_are_refused_by_kind():
+    c = catalog.load("beaker-250ml")
+    v, f = c.outer_mesh(32)
+    vi, fi = c.cavity_mesh(32)
+    from geolevel.container.spec import from_mesh
+
+    mesh = from_mesh("m", v, f, vi, fi)
+    with pytest.raises(InputError, match="'mesh' entry"):
+        fit_fill(mesh, [FillSample("a", 1e-5, 0.01), FillSample("b", 2e-5, 0.02)])
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"parameters": ("bottom", "radius")}, "parameters"),
+    ({"parameters": ()}, "parameters"),
+    ({"prior_wall_sigma": 0.0}, "prior_wall_sigma"),
+    ({"min_confidence": 2.0}, "min_confidence"),
+    ({"rounds": 0}, "rounds"),
+])
+def test_bad_options(kw, match):
+    with pytest.raises(InputError, match=match):
+        FillCalibrationOptions(**kw)
+
+
+def test_level_on_axis_refuses_a_tilted_container():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    assert level_on_axis(c, 0.03, [0, 0, 1]) == pytest.approx(0.034)
+    with pytest.raises(InputError, match="upright"):
+        level_on_axis(c, 0.03, [np.sin(0.2), 0, np.cos(0.2)])
+
+
+def test_fit_fill_leaves_its_inputs_alone():
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    spec = dict(entry.spec)
+    fit_fill(entry, samples_of(entry, (0.02, 0.06)))
+    assert dict(entry.spec) == spec
+
+
+# -- the chain on rendered images (data/calibration: a 250 mL beaker at six volumes, two camera set-ups)
+
+@pytest.fixture(scope="module")
+def rendered():
+    return images_from_dataset(Dataset(DATA), "val", "beaker-250ml")
+
+
+def wrong_entry():
+    spec = dict(catalog.load("beaker-250ml").spec)
+    spec["bottom"] += 3.0
+    spec["wall"] += 1.5
+    return from_spec(spec)
+
+
+def test_rendered_calibration_on_three_images_fixes_the_other_volumes(rendered):
+    from geolevel.estimate.api import estimate_levels
+
+    series = sorted((i for i in rendered if "/000001/" in i.name), key=lambda i: i.volume)
+    calib = [series[0], series[len(series) // 2], series[-1]]
+    rest = [i for i in rendered if i not in calib]
+    cal = calibrate_fill(wrong_entry(), calib)
+    assert cal.ok and cal.identifiable["bottom"]
+    assert cal.container.spec["bottom"] == pytest.approx(1.5, abs=1.0)
+
+    def errors(c):
+        out = []
+        for it in rest:
+            est = estimate_levels(it.image, it.camera, [(c, it.camera_from_container)], it.up_in_camera)[0]
+            assert est.ok, (it.name, est.reason)
+            out.append(abs(est.volume / it.volume - 1))
+        return np.array(out)
+
+    before, after = errors(wrong_entry()), errors(cal.container)
+    assert np.median(before) > 0.08          # what a 3 mm bottom and 1.5 mm wall imply
+    assert np.median(after) < 0.02           # the issue's target
+    assert after.max() < 0.05
+
+
+def test_rendered_images_without_a_level_are_listed_not_dropped(rendered):
+    blank = FillImage("blank.png", np.zeros_like(rendered[0].image), rendered[0].camera,
+                      rendered[0].camera_from_container, rendered[0].volume)
+    cal = calibrate_fill(wrong_entry(), [*rendered[:3], blank], FillCalibrationOptions(rounds=1))
+    assert [n for n, _ in cal.rejected] == ["blank.png"]
+    with pytest.raises(InputError, match=r"only 1 of 2 images give a level \(blank.png: "):
+        calibrate_fill(wrong_entry(), [rendered[0], blank], FillCalibrationOptions(rounds=1))
+
+
+def test_rendered_volume_above_the_entry_is_refused(rendered):
+    it = rendered[0]
+    big = FillImage("big.png", it.image, it.camera, it.camera_from_container, 400e-6)
+    with pytest.raises(InputError, match="big.png: `volume` 400.0 mL is more than"):
+        calibrate_fill(wrong_entry(), [it, big])
+
+
+def test_images_from_dataset_names_a_missing_container():
+    with pytest.raises(DatasetError, match="no instance of 'tumbler'"):
+        images_from_dataset(Dataset(DATA), "val", "tumbler")
+
+
+def test_samples_file_round_trip(tmp_path, rendered):
+    import json
+
+    from geolevel.camera import save_camera
+    from geolevel.dataset.files import write_rgb
+    from geolevel.pose_file import save_pose
+
+    save_camera(tmp_path / "cam.json", rendered[0].camera)
+    items = []
+    for k, it in enumerate(rendered[:2]):
+        write_rgb(tmp_path / f"{k}.png", it.image)
+        save_pose(tmp_path / f"{k}.json", it.camera_from_container, it.up_in_camera)
+        items.append({"image": f"{k}.png", "pose": f"{k}.json", "volume_ml": it.volume * 1e6})
+    (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
+    back = images_from_samples_file(tmp_path / "s.json")
+    assert [b.name for b in back] == ["0.png", "1.png"]
+    assert back[1].volume == pytest.approx(rendered[1].volume)
+    assert np.array_equal(back[0].image, rendered[0].image)
+    items[1]["image"] = "missing.png"
+    (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
+    with pytest.raises(MissingFileError, match=r"images\[1\].image"):
+        images_from_samples_file(tmp_path / "s.json")
+    items[1] = {"image": "1.png", "pose": "1.json", "volume_ml": "ten"}
+    (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
+    with pytest.raises(DatasetError, match=r"images\[1\].volume_ml must be a number"):
+        images_from_samples_file(tmp_path / "s.json")
