@@ -24,9 +24,20 @@ class EvalRun:
     metrics: dict = field(default_factory=dict)
 
 
+#: Where `evaluate` takes the containers' poses from.
+POSE_SOURCES = ("gt", "estimated")
+
+
 def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, progress=None, limit: int | None = None,
-             workers: int = 1) -> EvalRun:
-    """Estimate every annotated instance of ``split`` with ground-truth poses and score it.
+             workers: int = 1, pose: str = "gt") -> EvalRun:
+    """Estimate every annotated instance of ``split`` and score it.
+
+    ``pose="gt"`` uses the ground-truth poses. ``pose="estimated"`` runs the whole chain
+    without them: the support plane from the depth image (`fit_plane_from_depth`), each
+    container's ground-truth box (``bbox_obj``, standing in for a detector) and resting side
+    (standing or lying, a detector's class) as the start, the model-based refinement on the
+    plane (`geolevel.pose.chain`), and the level under the refined pose with the plane's
+    normal as up. An instance without a pose is a miss with status ``"no_pose"`` and the reason.
 
     ``workers`` > 1 spreads the scenes over that many processes; the results are the same, in
     dataset order. ``limit`` (the first N images) needs ``workers == 1``.
@@ -35,14 +46,16 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     from .validate import as_int
 
     workers = as_int("workers", workers, minimum=1)
+    if pose not in POSE_SOURCES:
+        raise InputError(f"`pose` must be one of {list(POSE_SOURCES)}, got {pose!r}")
     run = EvalRun()
     if workers == 1:
         total = sum(1 for _ in dataset.frames(split, load_images=False))
         total = min(total, limit) if limit is not None else total
-        for k, frame in enumerate(dataset.frames(split)):
+        for k, frame in enumerate(dataset.frames(split, load_depth=pose == "estimated")):
             if k >= total:
                 break
-            run.instances.extend(_frame_records(frame, options))
+            run.instances.extend(_frame_records(frame, options, pose))
             if progress is not None:
                 progress(k + 1, total)
     else:
@@ -54,7 +67,7 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
         scenes = dataset.scenes(split)
         ctx = mp.get_context("spawn")  # a fresh interpreter: no forked OpenCV or BLAS threads
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_scene_records, str(dataset.root), split, sc, options): sc for sc in scenes}
+            futures = {pool.submit(_scene_records, str(dataset.root), split, sc, options, pose): sc for sc in scenes}
             by_scene = {}
             for k, fut in enumerate(cf.as_completed(futures)):
                 by_scene[futures[fut]] = fut.result()
@@ -66,7 +79,9 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     return run
 
 
-def _frame_records(frame, options):
+def _frame_records(frame, options, pose="gt"):
+    if pose == "estimated":
+        return _estimated_pose_records(frame, options)
     pl = [(i.container, i.camera_from_container) for i in frame.instances]
     t0 = time.perf_counter()
     ests = estimate_levels(frame.rgb, frame.camera, pl, frame.up_in_camera, options)
@@ -74,12 +89,73 @@ def _frame_records(frame, options):
     return [_record(frame, inst, est, dt) for inst, est in zip(frame.instances, ests) if inst.truth is not None]
 
 
-def _scene_records(root, split, scene, options):
+def _estimated_pose_records(frame, options):
+    """The whole chain on one frame: plane from depth, box starts, refinement, then the level."""
+    from .estimate.result import NO_POSE, failure
+    from .pose.chain import pose_errors, poses_from_boxes
+    from .pose.plane import fit_plane_from_depth
+
+    insts = list(frame.instances)
+    t0 = time.perf_counter()
+    if frame.depth is None:
+        fits, why = None, "the frame has no depth image for the support plane"
+    else:
+        plane_fit = fit_plane_from_depth(frame.depth, frame.camera, rng=0)
+        fits, why = None, f"no support plane: {plane_fit.reason}"
+        if plane_fit.ok:
+            plane = plane_fit.plane
+            boxes = [i.info.get("bbox_obj") for i in insts]
+            usable = [k for k, b in enumerate(boxes) if b is not None and b[2] > 0 and b[3] > 0]
+            rests = ["lying" if (i.truth is not None and i.truth.extra.get("pose") == "lying") else "standing" for i in insts]
+            got = poses_from_boxes(frame.rgb, frame.camera, [insts[k].container for k in usable], plane,
+                                   [boxes[k] for k in usable], [rests[k] for k in usable])
+            fits = [None] * len(insts)
+            for k, f in zip(usable, got):
+                fits[k] = f
+    t_pose = (time.perf_counter() - t0) / max(1, len(insts))
+    ests = [failure(NO_POSE, why) for _ in insts]
+    dt = 0.0
+    if fits is not None:
+        ok = [k for k, f in enumerate(fits) if f is not None and f.ok]
+        for k, f in enumerate(fits):
+            if f is None:
+                ests[k] = failure(NO_POSE, "no box to start from (the container is outside the image)")
+            elif not f.ok:
+                ests[k] = failure(NO_POSE, f"pose refinement: {f.status}: {f.reason}")
+        if ok:
+            t1 = time.perf_counter()
+            got = estimate_levels(frame.rgb, frame.camera, [(insts[k].container, fits[k].camera_from_container) for k in ok],
+                                  plane.normal, options)
+            dt = (time.perf_counter() - t1) / len(ok)
+            for k, e in zip(ok, got):
+                ests[k] = e
+    out = []
+    for k, (inst, est) in enumerate(zip(insts, ests)):
+        if inst.truth is None:
+            continue
+        rec = _record(frame, inst, est, dt)
+        f = fits[k] if fits is not None else None
+        rec["pose"] = {"source": "estimated", "status": "no_plane" if fits is None else ("no_box" if f is None else f.status),
+                       "ms_per_container": t_pose * 1e3}
+        if f is not None and f.ok:
+            round_upright = inst.container.kind in ("cylinder", "frustum") and rests_upright(inst)
+            dtr, ang = pose_errors(f.camera_from_container, inst.camera_from_container, round_upright)
+            rec["pose"].update({"translation_err_mm": dtr * 1e3, "rotation_err_deg": float(np.degrees(ang))})
+        out.append(rec)
+    return out
+
+
+def rests_upright(inst) -> bool:
+    """Whether an instance's container stands upright (its axis along up), from the ground truth."""
+    return bool(inst.up_in_container[2] > np.cos(np.radians(2.0)))
+
+
+def _scene_records(root, split, scene, options, pose="gt"):
     from .dataset import Dataset
 
     out = []
-    for frame in Dataset(root).frames(split, scene):
-        out.extend(_frame_records(frame, options))
+    for frame in Dataset(root).frames(split, scene, load_depth=pose == "estimated"):
+        out.extend(_frame_records(frame, options, pose))
     return out
 
 
@@ -139,7 +215,25 @@ def summarize(records) -> dict:
                "f1_50": strict.f1[0.5], "f1_75": strict.f1[0.75], "mf1": strict.mf1, "n": strict.n_instances},
         "cl_dtld_mode": {"mean_iou": dtld.mean_iou, "f1_50": dtld.f1[0.5], "mf1": dtld.mf1, "n": dtld.n_instances},
         "median_ms_per_container": float(np.median(ms)) if ms else float("nan"),
+        **_pose_summary(records),
     }
+
+
+def _pose_summary(records) -> dict:
+    """Pose figures of an estimated-pose run (nothing for ground-truth poses)."""
+    poses = [r["pose"] for r in records if "pose" in r]
+    if not poses:
+        return {}
+    ok = [p for p in poses if p["status"] == "ok"]
+    statuses = {}
+    for p in poses:
+        statuses[p["status"]] = statuses.get(p["status"], 0) + 1
+    tr = [p["translation_err_mm"] for p in ok]
+    rot = [p["rotation_err_deg"] for p in ok]
+    return {"pose": {"n": len(poses), "ok": len(ok), "statuses": statuses,
+                     "translation_err_mm": abs_error_stats(tr, [0.0] * len(tr)).__dict__,
+                     "rotation_err_deg": abs_error_stats(rot, [0.0] * len(rot)).__dict__,
+                     "median_ms_per_container": float(np.median([p["ms_per_container"] for p in poses]))}}
 
 
 def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False) -> EvalRun:

@@ -47,21 +47,29 @@ def cmd_estimate(args) -> int:
     from ..dataset.files import read_rgb, write_rgb
     from ..errors import InputError
     from ..estimate import estimate_levels
-    from ..pose_file import load_pose
+    from ..estimate.result import NO_POSE, failure
+    from .pose_args import parse_pose, resolve_poses, support_plane
 
     if len(args.container) != len(args.pose):
         raise InputError(f"give one --pose per --container: got {len(args.container)} containers and {len(args.pose)} poses")
     camera = load_camera(args.camera)
     image = read_rgb(args.image)
-    containers, placements, up = [], [], np.asarray(args.up, dtype=float) if args.up else None
-    for name, pose in zip(args.container, args.pose):
-        c = catalog.load(name)
-        T, up_file = load_pose(pose)
-        up = up if up is not None else up_file
-        containers.append(c)
-        placements.append((c, T))
-    ests = estimate_levels(image, camera, placements, up)
-    out = {"image": str(args.image), "results": [_result_dict(c, e) for c, e in zip(containers, ests)]}
+    if image.shape[:2] != (camera.height, camera.width):
+        raise InputError(f"`image` {args.image} is {image.shape[1]}x{image.shape[0]}, the camera's is {camera.width}x{camera.height}")
+    containers = [catalog.load(name) for name in args.container]
+    specs = [parse_pose(p) for p in args.pose]
+    plane = support_plane(args, image, camera)
+    resolved = resolve_poses(specs, containers, image, camera, plane, args.marker_dictionary)
+    up = np.asarray(args.up, dtype=float) if args.up else next((u for T, u, _ in resolved if T is not None and u is not None), None)
+    posed = [k for k, (T, _, _) in enumerate(resolved) if T is not None]
+    ests = [failure(NO_POSE, resolved[k][2]) for k in range(len(containers))]
+    for k, e in zip(posed, estimate_levels(image, camera, [(containers[k], resolved[k][0]) for k in posed], up)):
+        ests[k] = e
+    out = {"image": str(args.image), "results": [
+        {**_result_dict(c, e), "camera_from_container_mm": None if r[0] is None else _pose_mm(r[0])}
+        for c, e, r in zip(containers, ests, resolved)]}
+    if plane is not None:
+        out["plane"] = {"normal": plane.normal.tolist(), "offset_mm": plane.offset * 1e3}
     text = json.dumps(out, indent=1)
     if args.json:
         Path(args.json).write_text(text + "\n")
@@ -73,6 +81,12 @@ def cmd_estimate(args) -> int:
         msg = f"{c.name}: {e.height * 1e3:.2f} mm, {e.volume_ml:.2f} mL, confidence {e.confidence:.2f}" if e.ok else f"{c.name}: no estimate ({e.status}: {e.reason})"
         print(msg, file=__import__("sys").stderr)
     return 0
+
+
+def _pose_mm(T) -> list:
+    M = np.asarray(T, dtype=np.float64).copy()
+    M[:3, 3] *= 1e3
+    return [float(v) for v in M.reshape(16)]
 
 
 def cmd_demo(args) -> int:
@@ -130,11 +144,7 @@ def cmd_eval(args) -> int:
     from ..report import markdown_report
     from .common import Progress
 
-    if args.pose != "gt":
-        from ..errors import InputError
-
-        raise InputError(f"`--pose` {args.pose!r} is not available yet; use gt")
-    run = evaluate(Dataset(args.dataset), args.split, progress=Progress("eval"), workers=args.workers)
+    run = evaluate(Dataset(args.dataset), args.split, progress=Progress("eval"), workers=args.workers, pose=args.pose)
     results = {"dataset": str(args.dataset), "split": args.split, "pose_source": args.pose,
                "instances": run.instances, "metrics": run.metrics}
     if args.json:
@@ -148,14 +158,31 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def _squares(text):
+    from .calibrate_cmds import squares_arg
+
+    return squares_arg(text)
+
+
 def register(sub) -> None:
     """Add the estimation subcommands."""
     s = sub.add_parser("estimate", help="liquid level and volume of posed containers in one image")
     s.add_argument("image", help="RGB image file")
     s.add_argument("--camera", required=True, help="camera file (JSON)")
     s.add_argument("--container", required=True, action="append", help="catalog name or entry file; repeat per container")
-    s.add_argument("--pose", required=True, action="append", help="pose file (JSON, mm) per --container")
-    s.add_argument("--up", type=float, nargs=3, metavar=("X", "Y", "Z"), help="up in the camera frame (default: from the pose file, else the container axis)")
+    s.add_argument("--pose", required=True, action="append",
+                   help="per --container: a pose file (JSON, mm), fit:X,Y,W,H[:lying] (refine on the support plane from a box "
+                        "around it, needs --plane) or marker:ID:LENGTH_MM[:OFFSET.json] (an ArUco marker on it)")
+    s.add_argument("--up", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="up in the camera frame (default: the support plane's normal, else the pose file's, else the container axis)")
+    s.add_argument("--plane", help="support plane: depth (needs --depth), board (needs --board...) or a plane file (JSON)")
+    s.add_argument("--depth", help="16-bit depth image of the same camera, for --plane depth")
+    s.add_argument("--depth-scale", type=float, default=1.0, help="depth units in mm (default 1)")
+    s.add_argument("--board", type=_squares, metavar="XxY", help="ChArUco board lying on the table, for --plane board")
+    s.add_argument("--board-square-mm", type=float, help="its square side, mm")
+    s.add_argument("--board-marker-mm", type=float, help="its marker side, mm")
+    s.add_argument("--board-dictionary", default="DICT_5X5_100", help="its ArUco dictionary (default DICT_5X5_100)")
+    s.add_argument("--marker-dictionary", default="DICT_5X5_100", help="dictionary of the markers of marker: poses")
     s.add_argument("--json", help="write results here (default: stdout)")
     s.add_argument("--overlay", help="write the image with the contact lines drawn")
     s.set_defaults(func=cmd_estimate)
@@ -163,7 +190,8 @@ def register(sub) -> None:
     s = sub.add_parser("eval", help="score the estimator on a dataset with the DTLD metrics")
     s.add_argument("dataset", help="dataset folder")
     s.add_argument("--split", default="test", help="split (default test)")
-    s.add_argument("--pose", default="gt", help="pose source: gt (estimated poses come with the pose issue)")
+    s.add_argument("--pose", default="gt", choices=["gt", "estimated"],
+                   help="gt, or estimated: support plane from depth, ground-truth boxes as the detector, pose refinement")
     s.add_argument("--json", help="per-instance results and metrics (dataset-format schema)")
     s.add_argument("--report", help="Markdown report")
     s.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")

@@ -15,6 +15,7 @@ BEHIND_CAMERA = "behind_camera"
 OCCLUDED = "occluded"
 NO_EDGE = "no_edge"
 TOO_SMALL = "too_small"
+NO_POSE = "no_pose"
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,7 @@ class LevelEstimate:
     ----------
     status : str
         ``"ok"`` or the reason there is no estimate (``"out_of_view"``, ``"behind_camera"``,
-        ``"occluded"``, ``"no_edge"``, ``"too_small"``).
+        ``"occluded"``, ``"no_edge"``, ``"too_small"``; ``"no_pose"`` when the pose chain found none).
     reason : str
         A sentence for people.
     height : float or None

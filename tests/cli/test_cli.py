@@ -104,5 +104,7 @@ def test_demo_and_eval_on_fixtures(tmp_path, capsys):
 
 
 def test_eval_rejects_unknown_pose_source(capsys):
-    assert main(["eval", str(FIXTURES), "--split", "val", "--pose", "fit"]) == 2
-    assert "--pose" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["eval", str(FIXTURES), "--split", "val", "--pose", "fit"])
+    assert exc.value.code == 2
+    assert "--pose: invalid choice: 'fit'" in capsys.readouterr().err

@@ -1,0 +1,156 @@
+"""Where ``geolevel estimate`` takes poses and the support plane from (``--pose``, ``--plane``).
+
+``--pose`` per container, one of:
+
+- ``FILE.json``: a pose file (`geolevel.pose_file`);
+- ``fit:X,Y,W,H`` or ``fit:X,Y,W,H:lying``: refine the pose on the support plane from a box
+  (pixels) around the container, e.g. a detector's (needs ``--plane``);
+- ``marker:ID:LENGTH_MM`` or ``marker:ID:LENGTH_MM:OFFSET.json``: an ArUco marker of that id
+  and side fixed on the container or its rack; the offset file holds
+  ``{"container_from_marker": [16 floats, row-major, mm]}`` (default: the marker at the
+  container frame's origin).
+
+``--plane``: ``depth`` (with ``--depth``), ``board`` (a ChArUco board lying on the table, with
+``--board`` and its sizes) or a plane file (`geolevel.pose.plane_file`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DatasetError, GeolevelError, InputError
+
+
+@dataclass(frozen=True)
+class PoseSpec:
+    """One parsed ``--pose``: ``kind`` is "file", "fit" or "marker"."""
+
+    kind: str
+    path: Path | None = None
+    box: tuple | None = None
+    rest: str = "standing"
+    marker_id: int | None = None
+    marker_mm: float | None = None
+    offset_path: Path | None = None
+
+
+def parse_pose(text: str) -> PoseSpec:
+    """A ``--pose`` argument as a `PoseSpec`.
+
+    Examples
+    --------
+    >>> parse_pose("fit:100,80,60,120:lying").box, parse_pose("fit:100,80,60,120:lying").rest
+    ((100.0, 80.0, 60.0, 120.0), 'lying')
+    >>> parse_pose("marker:7:40").marker_id
+    7
+    >>> parse_pose("fit:1,2,3")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `--pose` 'fit:1,2,3': the box must be X,Y,W,H (4 numbers, pixels)
+    """
+    if text.startswith("fit:"):
+        parts = text[4:].split(":")
+        try:
+            box = tuple(float(v) for v in parts[0].split(","))
+        except ValueError:
+            box = ()
+        if len(box) != 4 or not (box[2] > 0 and box[3] > 0):
+            raise InputError(f"`--pose` {text!r}: the box must be X,Y,W,H (4 numbers, pixels)")
+        rest = parts[1] if len(parts) > 1 else "standing"
+        if rest not in ("standing", "lying") or len(parts) > 2:
+            raise InputError(f"`--pose` {text!r}: after the box only `:standing` or `:lying` may follow")
+        return PoseSpec("fit", box=box, rest=rest)
+    if text.startswith("marker:"):
+        parts = text[7:].split(":", 2)
+        try:
+            mid, mm = int(parts[0]), float(parts[1])
+        except (ValueError, IndexError):
+            raise InputError(f"`--pose` {text!r}: must be marker:ID:LENGTH_MM[:OFFSET.json]") from None
+        if mid < 0 or not mm > 0:
+            raise InputError(f"`--pose` {text!r}: the id must be >= 0 and the length > 0")
+        return PoseSpec("marker", marker_id=mid, marker_mm=mm, offset_path=Path(parts[2]) if len(parts) > 2 else None)
+    return PoseSpec("file", path=Path(text))
+
+
+def load_offset(path) -> np.ndarray:
+    """``container_from_marker`` (4, 4, m) from an offset file."""
+    from ..conventions import MM_PER_M
+    from ..jsonfile import read_json
+    from ..transforms import as_rigid
+
+    data = read_json(Path(path), what="marker offset file")
+    if not isinstance(data, dict) or set(data) != {"container_from_marker"}:
+        raise DatasetError(f"{path}: must be an object with only `container_from_marker` (16 floats, mm)")
+    try:
+        T = np.asarray(data["container_from_marker"], dtype=np.float64).reshape(4, 4).copy()
+        T[:3, 3] /= MM_PER_M
+        return as_rigid("container_from_marker", T)
+    except (GeolevelError, ValueError, TypeError) as err:
+        raise DatasetError(f"{path}: {err}") from err
+
+
+def support_plane(args, image, camera):
+    """The `Plane` that ``--plane`` asks for, or None without ``--plane``; a failure raises with the reason."""
+    from ..conventions import mm_to_m
+
+    if args.plane is None:
+        return None
+    if args.plane == "depth":
+        from ..dataset.files import read_depth_raw
+        from ..pose.plane import fit_plane_from_depth
+
+        if not args.depth:
+            raise InputError("`--plane depth` needs `--depth D.png` (16-bit, `--depth-scale` mm per unit)")
+        raw = read_depth_raw(args.depth).astype(np.float64)
+        if raw.shape != (camera.height, camera.width):
+            raise InputError(f"`--depth` {args.depth} is {raw.shape[1]}x{raw.shape[0]}, the camera's image is "
+                             f"{camera.width}x{camera.height}")
+        fit = fit_plane_from_depth(mm_to_m(raw * args.depth_scale), camera, rng=0)
+    elif args.plane == "board":
+        from ..markers import BoardSpec
+        from ..pose.board_plane import plane_from_board
+
+        if not (args.board and args.board_square_mm and args.board_marker_mm):
+            raise InputError("`--plane board` needs `--board XxY --board-square-mm S --board-marker-mm M`")
+        spec = BoardSpec(args.board[0], args.board[1], mm_to_m(args.board_square_mm), mm_to_m(args.board_marker_mm),
+                         args.board_dictionary)
+        fit = plane_from_board(image, camera, spec)
+    else:
+        from ..pose.plane_file import load_plane
+
+        return load_plane(args.plane)
+    if not fit.ok:
+        raise InputError(f"`--plane {args.plane}`: no support plane ({fit.status}: {fit.reason})")
+    return fit.plane
+
+
+def resolve_poses(specs, containers, image, camera, plane, dictionary: str):
+    """Per container ``(camera_from_container or None, up_in_camera or None, reason)`` for its spec."""
+    from ..conventions import mm_to_m
+    from ..pose.chain import poses_from_boxes
+    from ..pose_file import load_pose
+
+    out: list = [None] * len(specs)
+    fit_idx = [k for k, s in enumerate(specs) if s.kind == "fit"]
+    if fit_idx and plane is None:
+        raise InputError("`--pose fit:...` refines the pose on the support plane: give `--plane depth|board|FILE`")
+    for k, s in enumerate(specs):
+        if s.kind == "file":
+            T, up = load_pose(s.path)
+            out[k] = (T, up, "")
+        elif s.kind == "marker":
+            from ..markers.pose import marker_pose
+
+            offset = load_offset(s.offset_path) if s.offset_path else None
+            m = marker_pose(image, camera, s.marker_id, mm_to_m(s.marker_mm), offset, dictionary)
+            out[k] = (m.camera_from_container, None if plane is None else plane.normal, "" if m.camera_from_container is not None
+                      else f"marker {s.marker_id}: {m.status}: {m.reason}")
+    if fit_idx:
+        fits = poses_from_boxes(image, camera, [containers[k] for k in fit_idx], plane, [specs[k].box for k in fit_idx],
+                                [specs[k].rest for k in fit_idx])
+        for k, f in zip(fit_idx, fits):
+            out[k] = (f.camera_from_container, plane.normal, "" if f.ok else f"pose refinement: {f.status}: {f.reason}")
+    return out

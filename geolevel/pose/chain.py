@@ -1,0 +1,132 @@
+"""The pose chain without ground truth: support plane, a box per container, refinement on the plane.
+
+What a lab device runs when nothing tells it where the containers are: the table from the
+depth image, each container's box (from a detector, a marker or the user) as the initial
+guess of its position, and the model-based refinement of x, y and yaw on the table
+(`geolevel.pose.refine`). Each container gets a `PoseRefinement`, ``ok`` or with the reason.
+
+Examples
+--------
+>>> import cv2
+>>> from geolevel import Camera
+>>> from geolevel.container import cylinder
+>>> from geolevel.pose import Plane, pose_from_position
+>>> from geolevel.projection import silhouette_polygon
+>>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+>>> table = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.25)
+>>> c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+>>> truth = pose_from_position([0.0, 0.45], table, c)
+>>> hull = silhouette_polygon(cam, truth.camera_from_container, c)
+>>> image = np.full((480, 640, 3), 80, np.uint8)
+>>> _ = cv2.fillPoly(image, [np.round(16 * hull).astype(np.int32)], (200, 190, 180), lineType=cv2.LINE_AA, shift=4)
+>>> x0, y0 = hull.min(axis=0); x1, y1 = hull.max(axis=0)
+>>> [fit] = poses_from_boxes(image, cam, [c], table, [[x0 - 6, y0 + 4, x1 - x0 + 9, y1 - y0 - 2]])
+>>> fit.status, bool(np.linalg.norm(fit.camera_from_container[:3, 3] - truth.camera_from_container[:3, 3]) < 2e-3)
+('ok', True)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .initial import pose_from_box
+from .refine import PoseRefinement, RefineOptions, refine_poses
+
+
+def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, options: RefineOptions | None = None) -> list:
+    """Poses of containers standing (or lying) on ``plane``, each initialised from its box.
+
+    Parameters
+    ----------
+    image : (H, W, 3) array
+    camera : Camera
+    containers : sequence of Container
+    plane : Plane
+        The support plane in the camera frame.
+    boxes : sequence of [x, y, w, h]
+        One box (pixels) per container, e.g. a detector's.
+    rests : sequence of str or (3, 3) arrays, optional
+        How each container rests on the table: ``"standing"`` (default) or ``"lying"``.
+    options : RefineOptions
+
+    Returns
+    -------
+    list of PoseRefinement
+        In the order of ``containers``; "no_start" when a box's foot is above the horizon.
+    """
+    containers = list(containers)
+    boxes = list(boxes)
+    rests = ["standing"] * len(containers) if rests is None else list(rests)
+    if not (len(boxes) == len(rests) == len(containers)):
+        raise InputError(f"`boxes` and `rests` must have one entry per container ({len(containers)}), "
+                         f"got {len(boxes)} and {len(rests)}")
+    out: list = [None] * len(containers)
+    todo, initials = [], []
+    for k, (c, box, rest) in enumerate(zip(containers, boxes, rests)):
+        start = pose_from_box(box, camera, plane, c, rest=rest)
+        if start is None:
+            out[k] = PoseRefinement("no_start", f"the foot of box {np.round(box, 1).tolist()} is not on the table "
+                                                "(above the horizon)")
+            continue
+        todo.append(k)
+        initials.append(start)
+    if todo:
+        chosen = [containers[k] for k in todo]
+        # A box says nothing about yaw: containers whose yaw the image determines start from
+        # several (`YAW_STARTS`); the best supported wins.
+        turns = [0.0] if all(_round_upright(c, p) for c, p in zip(chosen, initials)) else list(YAW_STARTS)
+        best = [None] * len(todo)
+        for turn in turns:
+            starts = [p if _round_upright(c, p) else p.with_params(p.x, p.y, p.yaw + turn) for c, p in zip(chosen, initials)]
+            fits = refine_poses(image, camera, chosen, plane, starts, options)
+            for j, fit in enumerate(fits):
+                if best[j] is None or _better(fit, best[j]):
+                    best[j] = fit
+        for k, fit in zip(todo, best):
+            out[k] = fit
+    return out
+
+
+#: Yaw starts (rad) for containers whose yaw matters: 30 degrees apart, so one is within the
+#: refinement's +-15 degree grid of any yaw (a box is the same turned by 180 degrees).
+YAW_STARTS = tuple(np.radians(np.arange(0.0, 180.0, 30.0)))
+
+
+def _round_upright(container, pose) -> bool:
+    if container.kind not in ("cylinder", "frustum"):
+        return False
+    axis = pose.camera_from_container[:3, 2]
+    return bool(abs(axis @ pose.camera_from_plane[:3, 2]) > np.cos(np.radians(2.0)))
+
+
+def _better(a, b) -> bool:
+    """Whether refinement ``a`` beats ``b``: ok first, then the better supported."""
+    if a.ok != b.ok:
+        return a.ok
+    return a.support > b.support
+
+
+def pose_errors(camera_from_container, camera_from_container_gt, round_upright: bool) -> tuple[float, float]:
+    """``(translation error m, rotation error rad)`` of a pose against the truth.
+
+    For a round container standing upright only its axis direction counts (its yaw is not
+    defined by the shape); other containers are boxes here, the same turned 180 degrees about
+    their axis.
+
+    Examples
+    --------
+    >>> T = np.eye(4); G = np.eye(4); G[0, 3] = 0.002
+    >>> [round(v, 6) for v in pose_errors(T, G, True)]
+    [0.002, 0.0]
+    """
+    T = np.asarray(camera_from_container, dtype=np.float64)
+    G = np.asarray(camera_from_container_gt, dtype=np.float64)
+    dt = float(np.linalg.norm(T[:3, 3] - G[:3, 3]))
+    if round_upright:
+        return dt, float(np.arccos(np.clip(T[:3, 2] @ G[:3, 2], -1.0, 1.0)))
+    angles = []
+    for flip in (np.diag([1.0, 1.0, 1.0]), np.diag([-1.0, -1.0, 1.0])):   # a box turned 180 deg about its axis
+        R = (T[:3, :3] @ flip).T @ G[:3, :3]
+        angles.append(float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+    return dt, min(angles)

@@ -1,0 +1,64 @@
+"""The pose chain: boxes to refined poses on the plane, and the pose errors it is scored with."""
+
+import numpy as np
+import pytest
+
+from geolevel import Camera
+from geolevel.container import box, cylinder
+from geolevel.errors import InputError
+from geolevel.pose import Plane, pose_from_position
+from geolevel.pose.chain import pose_errors, poses_from_boxes
+from geolevel.transforms import rotation_about
+
+CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+TABLE = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.25)
+
+
+def _draw(containers, poses):
+    import cv2
+
+    from geolevel.projection import silhouette_polygon
+
+    img = np.full((480, 640, 3), 80, np.uint8)
+    boxes = []
+    for c, p in zip(containers, poses):
+        hull = silhouette_polygon(CAM, p.camera_from_container, c)
+        cv2.fillPoly(img, [np.round(16 * hull).astype(np.int32)], (200, 190, 180), lineType=cv2.LINE_AA, shift=4)
+        lo, hi = hull.min(axis=0), hull.max(axis=0)
+        boxes.append([*lo, *(hi - lo)])
+    return img, boxes
+
+
+def test_a_flask_turned_away_from_the_yaw_start_is_found():
+    flask = box("f", width=0.077, depth=0.035, height=0.1, wall=0.001, bottom=0.001, closed=True)
+    truth = pose_from_position([0.02, 0.5], TABLE, flask, yaw=1.2)
+    img, boxes = _draw([flask], [truth])
+    [fit] = poses_from_boxes(img, CAM, [flask], TABLE, [np.asarray(boxes[0]) + [3, -2, -4, 3]])
+    assert fit.ok, fit.reason
+    dt, ang = pose_errors(fit.camera_from_container, truth.camera_from_container, round_upright=False)
+    assert dt < 2e-3 and np.degrees(ang) < 2.0
+
+
+def test_a_box_above_the_horizon_has_no_start():
+    c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    img = np.full((480, 640, 3), 80, np.uint8)
+    [fit] = poses_from_boxes(img, CAM, [c], TABLE, [[300, -400, 40, 60]])
+    assert fit.status == "no_start" and "above the horizon" in fit.reason and fit.camera_from_container is None
+
+
+def test_one_box_per_container():
+    c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    with pytest.raises(InputError, match="one entry per container"):
+        poses_from_boxes(np.zeros((480, 640, 3), np.uint8), CAM, [c, c], TABLE, [[1, 2, 3, 4]])
+
+
+def test_pose_errors_know_the_symmetries():
+    G = np.eye(4)
+    T = np.eye(4)
+    T[:3, :3] = rotation_about([0, 0, 1], np.pi)          # a box turned half a turn is the same box
+    assert pose_errors(T, G, round_upright=False)[1] == pytest.approx(0.0, abs=1e-9)
+    T[:3, :3] = rotation_about([0, 0, 1], 0.3)            # a round container turned about its axis too
+    assert pose_errors(T, G, round_upright=True)[1] == pytest.approx(0.0, abs=1e-9)
+    assert pose_errors(T, G, round_upright=False)[1] == pytest.approx(0.3)
+    T[:3, :3] = rotation_about([1, 0, 0], 0.1)
+    assert pose_errors(T, G, round_upright=True)[1] == pytest.approx(0.1)
