@@ -62,29 +62,33 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
         raise InputError(f"`boxes` and `rests` must have one entry per container ({len(containers)}), "
                          f"got {len(boxes)} and {len(rests)}")
     out: list = [None] * len(containers)
-    todo, initials = [], []
+    turns = list(YAW_STARTS)
+    # A box says nothing about yaw: containers whose yaw the image determines start from each
+    # of `YAW_STARTS`, the position walked for that yaw's outline; the best supported fit wins.
+    starts = {}
     for k, (c, box, rest) in enumerate(zip(containers, boxes, rests)):
-        start = pose_from_box(box, camera, plane, c, rest=rest)
-        if start is None:
+        first = pose_from_box(box, camera, plane, c, rest=rest)
+        if first is None:
             out[k] = PoseRefinement("no_start", f"the foot of box {np.round(box, 1).tolist()} is not on the table "
                                                 "(above the horizon)")
             continue
-        todo.append(k)
-        initials.append(start)
-    if todo:
-        chosen = [containers[k] for k in todo]
-        # A box says nothing about yaw: containers whose yaw the image determines start from
-        # several (`YAW_STARTS`); the best supported wins.
-        turns = [0.0] if all(_round_upright(c, p) for c, p in zip(chosen, initials)) else list(YAW_STARTS)
-        best = [None] * len(todo)
-        for turn in turns:
-            starts = [p if _round_upright(c, p) else p.with_params(p.x, p.y, p.yaw + turn) for c, p in zip(chosen, initials)]
-            fits = refine_poses(image, camera, chosen, plane, starts, options)
-            for j, fit in enumerate(fits):
-                if best[j] is None or _better(fit, best[j]):
-                    best[j] = fit
-        for k, fit in zip(todo, best):
-            out[k] = fit
+        if _round_upright(c, first):
+            starts[k] = [first] * len(turns)
+        else:
+            starts[k] = [first] + [pose_from_box(box, camera, plane, c, rest=rest, yaw=t) or first for t in turns[1:]]
+    todo = sorted(starts)
+    if not todo:
+        return out
+    chosen = [containers[k] for k in todo]
+    n_turns = 1 if all(starts[k][0] is starts[k][-1] for k in todo) else len(turns)
+    best = [None] * len(todo)
+    for j in range(n_turns):
+        fits = refine_poses(image, camera, chosen, plane, [starts[k][j] for k in todo], options)
+        for i, fit in enumerate(fits):
+            if best[i] is None or _better(fit, best[i]):
+                best[i] = fit
+    for k, fit in zip(todo, best):
+        out[k] = fit
     return out
 
 
