@@ -138,16 +138,10 @@ def _estimated_pose_records(frame, options):
         rec["pose"] = {"source": "estimated", "status": "no_plane" if fits is None else ("no_box" if f is None else f.status),
                        "ms_per_container": t_pose * 1e3}
         if f is not None and f.ok:
-            round_upright = inst.container.kind in ("cylinder", "frustum") and rests_upright(inst)
-            dtr, ang = pose_errors(f.camera_from_container, inst.camera_from_container, round_upright)
+            dtr, ang = pose_errors(f.camera_from_container, inst.camera_from_container, inst.container)
             rec["pose"].update({"translation_err_mm": dtr * 1e3, "rotation_err_deg": float(np.degrees(ang))})
         out.append(rec)
     return out
-
-
-def rests_upright(inst) -> bool:
-    """Whether an instance's container stands upright (its axis along up), from the ground truth."""
-    return bool(inst.up_in_container[2] > np.cos(np.radians(2.0)))
 
 
 def _scene_records(root, split, scene, options, pose="gt"):

@@ -111,26 +111,38 @@ def _better(a, b) -> bool:
     return a.support > b.support
 
 
-def pose_errors(camera_from_container, camera_from_container_gt, round_upright: bool) -> tuple[float, float]:
-    """``(translation error m, rotation error rad)`` of a pose against the truth.
+def pose_errors(camera_from_container, camera_from_container_gt, container) -> tuple[float, float]:
+    """``(translation error m, rotation error rad)`` of a pose against the truth, up to the shape's symmetries.
 
-    For a round container standing upright only its axis direction counts (its yaw is not
-    defined by the shape); other containers are boxes here, the same turned 180 degrees about
-    their axis.
+    A round container is the same turned about its own axis, so only its axis direction counts
+    for the rotation; a box is the same turned half a turn about its axis, and a closed box
+    (both ends alike) also turned end over end about its centre.
 
     Examples
     --------
-    >>> T = np.eye(4); G = np.eye(4); G[0, 3] = 0.002
-    >>> [round(v, 6) for v in pose_errors(T, G, True)]
-    [0.002, 0.0]
+    >>> from geolevel.container import box
+    >>> flask = box("f", width=0.06, depth=0.03, height=0.1, wall=0.001, bottom=0.001, closed=True)
+    >>> flip = np.diag([1.0, -1.0, -1.0, 1.0]); flip[2, 3] = 0.1     # end over end about the centre
+    >>> [round(v, 9) for v in pose_errors(np.eye(4) @ flip, np.eye(4), flask)]
+    [0.0, 0.0]
     """
     T = np.asarray(camera_from_container, dtype=np.float64)
     G = np.asarray(camera_from_container_gt, dtype=np.float64)
-    dt = float(np.linalg.norm(T[:3, 3] - G[:3, 3]))
-    if round_upright:
-        return dt, float(np.arccos(np.clip(T[:3, 2] @ G[:3, 2], -1.0, 1.0)))
-    angles = []
-    for flip in (np.diag([1.0, 1.0, 1.0]), np.diag([-1.0, -1.0, 1.0])):   # a box turned 180 deg about its axis
-        R = (T[:3, :3] @ flip).T @ G[:3, :3]
-        angles.append(float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
-    return dt, min(angles)
+    if container.kind in ("cylinder", "frustum"):
+        return float(np.linalg.norm(T[:3, 3] - G[:3, 3])), float(np.arccos(np.clip(T[:3, 2] @ G[:3, 2], -1.0, 1.0)))
+    flips = [np.diag([1.0, 1.0, 1.0]), np.diag([-1.0, -1.0, 1.0])]
+    if container.kind == "box" and bool(container.spec.get("closed", False)):
+        flips += [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
+    centre = np.array([0.0, 0.0, 0.5 * container.height])
+    best = (np.inf, np.inf)
+    for F in flips:
+        S = np.eye(4)
+        S[:3, :3] = F
+        S[:3, 3] = centre - F @ centre              # the turn about the centre, in the container frame
+        TS = T @ S
+        R = TS[:3, :3].T @ G[:3, :3]
+        ang = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+        dt = float(np.linalg.norm(TS[:3, 3] - G[:3, 3]))
+        if (ang, dt) < best[::-1]:
+            best = (dt, ang)
+    return best

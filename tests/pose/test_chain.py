@@ -35,7 +35,7 @@ def test_a_flask_turned_away_from_the_yaw_start_is_found():
     img, boxes = _draw([flask], [truth])
     [fit] = poses_from_boxes(img, CAM, [flask], TABLE, [np.asarray(boxes[0]) + [3, -2, -4, 3]])
     assert fit.ok, fit.reason
-    dt, ang = pose_errors(fit.camera_from_container, truth.camera_from_container, round_upright=False)
+    dt, ang = pose_errors(fit.camera_from_container, truth.camera_from_container, flask)
     assert dt < 2e-3 and np.degrees(ang) < 2.0
 
 
@@ -53,12 +53,21 @@ def test_one_box_per_container():
 
 
 def test_pose_errors_know_the_symmetries():
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    tray = box("t", width=0.06, depth=0.03, height=0.05, wall=0.001, bottom=0.001)
+    flask = box("f", width=0.06, depth=0.03, height=0.1, wall=0.001, bottom=0.001, closed=True)
     G = np.eye(4)
     T = np.eye(4)
     T[:3, :3] = rotation_about([0, 0, 1], np.pi)          # a box turned half a turn is the same box
-    assert pose_errors(T, G, round_upright=False)[1] == pytest.approx(0.0, abs=1e-9)
+    assert pose_errors(T, G, tray)[1] == pytest.approx(0.0, abs=1e-9)
     T[:3, :3] = rotation_about([0, 0, 1], 0.3)            # a round container turned about its axis too
-    assert pose_errors(T, G, round_upright=True)[1] == pytest.approx(0.0, abs=1e-9)
-    assert pose_errors(T, G, round_upright=False)[1] == pytest.approx(0.3)
+    assert pose_errors(T, G, beaker)[1] == pytest.approx(0.0, abs=1e-9)
+    assert pose_errors(T, G, tray)[1] == pytest.approx(0.3)
     T[:3, :3] = rotation_about([1, 0, 0], 0.1)
-    assert pose_errors(T, G, round_upright=True)[1] == pytest.approx(0.1)
+    assert pose_errors(T, G, beaker)[1] == pytest.approx(0.1)
+    flip = np.eye(4)
+    flip[:3, :3] = rotation_about([1, 0, 0], np.pi)       # end over end about the centre
+    flip[:3, 3] = [0.0, 0.0, 0.1]
+    assert pose_errors(flip, G, flask) == pytest.approx((0.0, 0.0), abs=1e-9)
+    flip[2, 3] = 0.05
+    assert pose_errors(flip, G, tray)[1] == pytest.approx(np.pi)          # an open box is not the same upside down
