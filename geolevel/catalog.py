@@ -124,11 +124,46 @@ def load(name_or_path) -> Container:
     return find(str(name_or_path)).container()
 
 
-def save(container_spec: dict, folder=None) -> Path:
-    """Write an entry as ``<folder>/<name>.json`` (default: the user catalog); returns the path."""
+def bundled_path(name: str) -> Path | None:
+    """The bundled entry file called ``name``, or None: a user entry of that name shadows it.
+
+    Examples
+    --------
+    >>> bundled_path("beaker-250ml").name, bundled_path("my-own-jar")
+    ('beaker-250ml.json', None)
+    """
+    path = bundled_dir() / f"{name}.json"
+    return path if path.is_file() else None
+
+
+def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
+    """Write an entry as ``<folder>/<name>.json`` (default: the user catalog); returns the path.
+
+    The entry must build (`geolevel.container.from_spec`, with its mesh files, if any, already in
+    ``folder``) and, with its ``volume_table``, agree with its geometry.
+
+    Raises
+    ------
+    CatalogError
+        ``overwrite`` is false and the file exists.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> spec = {"name": "jar", "kind": "cylinder", "outer_radius": 40, "height": 80, "wall": 2, "bottom": 3}
+    >>> folder = tempfile.mkdtemp()
+    >>> save(spec, folder).name
+    'jar.json'
+    >>> save(spec, folder, overwrite=False)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.CatalogError: .../jar.json already exists; pass overwrite=True (--force) to replace it
+    """
     folder = Path(folder) if folder is not None else user_dir()
     from_spec(container_spec, base_dir=folder)  # refuse to write an entry that does not build
-    folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{container_spec['name']}.json"
+    if path.exists() and not overwrite:
+        raise CatalogError(f"{path} already exists; pass overwrite=True (--force) to replace it")
+    folder.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(container_spec, indent=2) + "\n")
     return path

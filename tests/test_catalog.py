@@ -146,3 +146,45 @@ def test_load_from_a_path(tmp_path):
     p.write_text(json.dumps({**spec, "wall": 30}))
     with pytest.raises(GeometryError, match=r"flask.json: 'anything': 2 x `wall`"):
         catalog.load(p)
+
+
+def test_save_refuses_to_overwrite_when_asked(user_catalog):
+    spec = {"name": "my-jar", "kind": "cylinder", "outer_radius": 40, "height": 80, "wall": 2, "bottom": 3}
+    path = catalog.save(spec)
+    with pytest.raises(CatalogError, match=r"my-jar.json already exists; pass overwrite=True \(--force\)"):
+        catalog.save({**spec, "wall": 3}, overwrite=False)
+    assert json.loads(path.read_text())["wall"] == 2
+    catalog.save({**spec, "wall": 3})  # overwrite is the default
+    assert json.loads(path.read_text())["wall"] == 3
+
+
+def test_bundled_path_is_the_bundled_file_even_when_shadowed(user_catalog):
+    assert catalog.bundled_path("beaker-250ml") == catalog.bundled_dir() / "beaker-250ml.json"
+    assert catalog.bundled_path("my-jar") is None
+    catalog.save({**catalog.find("beaker-250ml").spec, "wall": 2.0})
+    assert catalog.find("beaker-250ml").origin == "user"
+    assert catalog.bundled_path("beaker-250ml").parent == catalog.bundled_dir()
+
+
+def test_mesh_entry_with_table_round_trips_through_the_user_catalog(user_catalog):
+    import trimesh
+
+    from geolevel.container import cad, volume_table_entry
+
+    outer = trimesh.creation.cylinder(radius=0.025, height=0.06, sections=64)
+    v, f = cad.to_container_frame(outer.vertices, outer.faces)
+    c = cad.from_mesh("my-cad-jar", v, f, *cad.derive_cavity(v, f, 0.002, 0.003, pitch=0.002), extra={"material": "glass"})
+    entry = {**cad.write_mesh_files(c, user_catalog), "volume_table": volume_table_entry(c, 5.0)}
+    path = catalog.save(entry)
+    assert path == user_catalog / "my-cad-jar.json"
+    loaded = catalog.load("my-cad-jar")
+    assert loaded.kind == "mesh" and catalog.find("my-cad-jar").origin == "user"
+    assert loaded.capacity() == pytest.approx(c.capacity(), rel=1e-14)  # m -> mm -> m in float64
+    for h in (0.0, 0.01, 0.03, c.max_height()):
+        assert loaded.volume(h) == pytest.approx(c.volume(h), rel=1e-14, abs=1e-20)
+    # A stale table is refused when loading, with the file named.
+    stale = volume_table_entry(c, 5.0)
+    stale["volume_ml"] = [0.9 * v for v in stale["volume_ml"]]
+    (user_catalog / "my-cad-jar.json").write_text(json.dumps({**entry, "volume_table": stale}))
+    with pytest.raises(GeometryError, match=r"my-cad-jar.json: 'my-cad-jar': `volume_table` row \d+"):
+        catalog.load("my-cad-jar")

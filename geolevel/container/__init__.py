@@ -1,5 +1,8 @@
 """Container geometry: outer solid, inner cavity, liquid volumes, contact curves, ray hits.
 
+Submodules imported on demand: `geolevel.container.cad` (containers from CAD meshes) and
+`geolevel.container.preview` (a side-profile image with fill marks).
+
 Examples
 --------
 >>> from geolevel.container import cylinder
@@ -11,9 +14,10 @@ Examples
 from .meshes import BOTTOM, SIDE, TOP
 from .model import UPRIGHT, ContactCurve, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid, RayHits, Section
-from .spec import box, cylinder, from_mesh, from_spec, frustum, to_spec
+from .spec import box, check_volume_table, cylinder, from_mesh, from_spec, frustum, height_volume_table, to_spec, volume_table_entry
 
 __all__ = [
     "BOTTOM", "SIDE", "TOP", "UPRIGHT", "BoxSolid", "ContactCurve", "Container", "FrustumSolid",
-    "MeshSolid", "RayHits", "Section", "box", "cylinder", "from_mesh", "from_spec", "frustum", "to_spec",
+    "MeshSolid", "RayHits", "Section", "box", "check_volume_table", "cylinder", "from_mesh", "from_spec", "frustum",
+    "height_volume_table", "to_spec", "volume_table_entry",
 ]

@@ -8,6 +8,17 @@ An entry is a JSON object of the dataset format (`../shared/docs/dataset-format.
 Lengths in entries are millimetres; the builders below take metres. Other fields (``source``,
 ``description``...) are kept and written back unchanged.
 
+An entry may carry its upright height-to-volume table (`volume_table_entry`)::
+
+    "volume_table": {"height_mm": [0.0, 10.0, ...], "volume_ml": [0.0, 31.4, ...]}
+
+The table is derived data, written for people and other tools to read: the geometry stays the
+truth. `from_spec` checks it strictly (exactly those two keys, equal-length lists of finite
+numbers, heights increasing from 0 up to the brim, volumes non-decreasing) and checks that it
+agrees with the geometry within `VOLUME_TABLE_RTOL` at up to `VOLUME_TABLE_CHECKED_ROWS` rows, so a
+table left stale by an edit of the dimensions is an error, not a silent disagreement. A measured
+calibration that differs from the geometry does not belong in this key.
+
 The cavity is the outer shape shrunk by ``wall`` at the sides, measured normal to the wall
 (a tapered wall of thickness w moves the radius by ``w / cos(taper)``), and by ``bottom`` at the
 base. The cavity is open at the top of the outer shape.
@@ -29,12 +40,27 @@ from pathlib import Path
 
 import numpy as np
 
-from ..conventions import MM_PER_M
+from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import GeometryError, InputError, MissingFileError
 from ..tolerances import RIGID_ATOL
 from ..validate import as_scalar
-from .model import Container
+from .model import UPRIGHT, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid
+
+#: Catalog key of an entry's upright height-to-volume table.
+VOLUME_TABLE_KEY = "volume_table"
+
+#: Largest disagreement of a stored table with the geometry, as a fraction of the brimful volume:
+#: tables are written to 1e-6 mm and 1e-6 mL (~1e-8 of a 10 mL tube), while a dimension edited
+#: by 0.01 mm moves the volumes of any catalog container by more than 1e-5 of its capacity.
+VOLUME_TABLE_RTOL = 1e-6
+
+#: Rows of a stored table compared with the geometry (evenly spaced, first and last included):
+#: a mesh volume takes ~10 ms, and a stale table is wrong at nearly every row.
+VOLUME_TABLE_CHECKED_ROWS = 11
+
+#: Most rows of a table: 0.01 mm steps over a 1 m tall container.
+VOLUME_TABLE_MAX_ROWS = 100_001
 
 #: Required fields (mm) per kind, in the order of the dataset format.
 FIELDS = {
@@ -198,21 +224,28 @@ def from_spec(entry: dict, *, base_dir=None, source: str = "container entry") ->
     extra = {k: v for k, v in entry.items() if k not in FIELDS[kind] and k not in ("kind", "name")}
     name = entry["name"]
     try:
-        if kind == "mesh":
-            return _mesh_from_files(name, entry, base_dir, extra, source)
-        mm = {k: _positive(f"{source}: {name!r}", k, entry[k]) for k in FIELDS[kind]}
-        m = {k: v / MM_PER_M for k, v in mm.items()}
-        if kind == "cylinder":
-            return cylinder(name, extra=extra, **m)
-        if kind == "frustum":
-            return frustum(name, extra=extra, **m)
-        closed = extra.pop("closed", False)
-        if not isinstance(closed, bool):
-            raise GeometryError(f"{source}: {name!r}: `closed` must be true or false, got {closed!r}")
-        return box(name, closed=closed, extra=extra, **m)
+        container = _build(kind, name, entry, base_dir, extra, source)
+        if VOLUME_TABLE_KEY in entry:
+            check_volume_table(container, entry[VOLUME_TABLE_KEY], source=f"{source}: {name!r}")
+        return container
     except GeometryError as err:
         msg = str(err)
         raise GeometryError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def _build(kind, name, entry, base_dir, extra, source) -> Container:
+    if kind == "mesh":
+        return _mesh_from_files(name, entry, base_dir, extra, source)
+    mm = {k: _positive(f"{source}: {name!r}", k, entry[k]) for k in FIELDS[kind]}
+    m = {k: v / MM_PER_M for k, v in mm.items()}
+    if kind == "cylinder":
+        return cylinder(name, extra=extra, **m)
+    if kind == "frustum":
+        return frustum(name, extra=extra, **m)
+    closed = extra.pop("closed", False)
+    if not isinstance(closed, bool):
+        raise GeometryError(f"{source}: {name!r}: `closed` must be true or false, got {closed!r}")
+    return box(name, closed=closed, extra=extra, **m)
 
 
 def to_spec(container: Container) -> dict:
@@ -224,6 +257,120 @@ def to_spec(container: Container) -> dict:
     'cylinder'
     """
     return dict(container.spec)
+
+
+def height_volume_table(container: Container, step_mm=1.0) -> np.ndarray:
+    """Rows ``(height mm, volume mL)`` of an upright container from 0 to the brim every ``step_mm``.
+
+    The last row is at the brim (`Container.max_height`) even when it is not a multiple of the
+    step. Heights are above the inner bottom (`geolevel.conventions`).
+
+    Parameters
+    ----------
+    container : Container
+    step_mm : float
+        Height step (mm), > 0.
+
+    Returns
+    -------
+    (N, 2) float64 array
+        Height (mm) and liquid volume (mL) per row, N >= 2.
+
+    Raises
+    ------
+    InputError
+        A non-positive step, or one that makes more than `VOLUME_TABLE_MAX_ROWS` rows.
+
+    Examples
+    --------
+    >>> c = cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002)
+    >>> height_volume_table(c, 40.0).round(3)
+    array([[  0.   ,   0.   ],
+           [ 40.   ,  45.365],
+           [ 80.   ,  90.729],
+           [ 98.   , 111.143]])
+    """
+    step = as_scalar("step_mm", step_mm, positive=True)
+    top_mm = container.max_height(UPRIGHT) * MM_PER_M
+    n_steps = math.ceil(top_mm / step * (1 - 1e-12))
+    if n_steps + 1 > VOLUME_TABLE_MAX_ROWS:
+        raise InputError(f"`step_mm` {step:g} makes {n_steps + 1} rows over {top_mm:g} mm, more than {VOLUME_TABLE_MAX_ROWS}")
+    heights_mm = np.append(step * np.arange(n_steps), top_mm)
+    volumes_ml = container.volume_table(heights_mm / MM_PER_M, UPRIGHT) * ML_PER_M3
+    return np.stack([heights_mm, volumes_ml], axis=1)
+
+
+def volume_table_entry(container: Container, step_mm=1.0) -> dict:
+    """The ``volume_table`` value of a catalog entry: `height_volume_table` as two lists, 6 decimals.
+
+    Examples
+    --------
+    >>> c = cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002)
+    >>> volume_table_entry(c, 50.0)
+    {'height_mm': [0.0, 50.0, 98.0], 'volume_ml': [0.0, 56.705747, 111.143265]}
+    >>> spec = {**to_spec(c), "volume_table": volume_table_entry(c, 50.0)}
+    >>> from_spec(spec).capacity() == c.capacity()
+    True
+    """
+    rows = height_volume_table(container, step_mm)
+    return {"height_mm": [round(float(v), 6) for v in rows[:, 0]], "volume_ml": [round(float(v), 6) for v in rows[:, 1]]}
+
+
+def check_volume_table(container: Container, table, source: str = "volume_table") -> None:
+    """Check a stored ``volume_table`` against its format and against the container's geometry.
+
+    Raises
+    ------
+    GeometryError
+        Keys other than ``height_mm`` and ``volume_ml``, lists of unequal length or of fewer
+        than 2 values, non-finite values, heights not increasing from 0 or above the brim,
+        volumes decreasing, or volumes more than `VOLUME_TABLE_RTOL` of the capacity off the
+        geometry's. The message names ``source`` and the first bad row.
+
+    Examples
+    --------
+    >>> c = cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002)
+    >>> check_volume_table(c, {"height_mm": [0, 50], "volume_ml": [0, 56.705747]})
+    >>> check_volume_table(c, {"height_mm": [0, 50], "volume_ml": [0, 60.0]}, "c.json")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.GeometryError: c.json: `volume_table` row 1 (50 mm) says 60 mL but the geometry holds 56.7057 mL; regenerate the table ...
+    """
+    key = f"`{VOLUME_TABLE_KEY}`"
+    if not isinstance(table, dict) or set(table) != {"height_mm", "volume_ml"}:
+        got = sorted(table) if isinstance(table, dict) else type(table).__name__
+        raise GeometryError(f"{source}: {key} must be an object with exactly `height_mm` and `volume_ml`, got {got}")
+    cols = {}
+    for col in ("height_mm", "volume_ml"):
+        values = table[col]
+        if not isinstance(values, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in values):
+            raise GeometryError(f"{source}: {key} `{col}` must be a list of numbers")
+        arr = np.asarray(values, dtype=np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise GeometryError(f"{source}: {key} `{col}` must be finite")
+        cols[col] = arr
+    hs, vs = cols["height_mm"], cols["volume_ml"]
+    if len(hs) != len(vs) or len(hs) < 2:
+        raise GeometryError(f"{source}: {key} `height_mm` and `volume_ml` must have the same length >= 2, got {len(hs)} and {len(vs)}")
+    if hs[0] != 0 or np.any(np.diff(hs) <= 0):
+        raise GeometryError(f"{source}: {key} `height_mm` must start at 0 and increase, got {hs[:3].tolist()}...")
+    if np.any(np.diff(vs) < 0):
+        i = int(np.argmax(np.diff(vs) < 0)) + 1
+        raise GeometryError(f"{source}: {key} `volume_ml` must not decrease, got {vs[i - 1]:g} then {vs[i]:g} at row {i}")
+    top_mm = container.max_height(UPRIGHT) * MM_PER_M
+    tol_mm = 1e-6 * max(1.0, top_mm)  # the brim, written to 6 decimals
+    if hs[-1] > top_mm + tol_mm:
+        raise GeometryError(f"{source}: {key} goes up to {hs[-1]:g} mm, above the brim of {container.name!r} ({top_mm:g} mm)")
+    capacity_ml = container.capacity(UPRIGHT) * ML_PER_M3
+    rows = np.unique(np.linspace(0, len(hs) - 1, min(len(hs), VOLUME_TABLE_CHECKED_ROWS)).round().astype(np.int64))
+    geometry_ml = container.volume_table(np.minimum(hs[rows], top_mm) / MM_PER_M, UPRIGHT) * ML_PER_M3
+    off = np.abs(geometry_ml - vs[rows]) > VOLUME_TABLE_RTOL * capacity_ml + 1e-6
+    if np.any(off):
+        j = int(np.argmax(off))
+        raise GeometryError(
+            f"{source}: {key} row {rows[j]} ({hs[rows[j]]:g} mm) says {vs[rows[j]]:g} mL but the geometry holds "
+            f"{geometry_ml[j]:g} mL; regenerate the table (geolevel container new --force)"
+        )
 
 
 def _positive(name, key, value) -> float:

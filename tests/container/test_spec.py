@@ -303,3 +303,92 @@ def test_from_spec_mesh_files(tmp_path):
     (tmp_path / "junk.ply").write_text("not a mesh")
     with pytest.raises(GeometryError, match=r"containers.json: 'cup': cannot read `outer` mesh .*junk.ply"):
         from_spec({**entry, "outer": "junk.ply"}, base_dir=tmp_path, source="containers.json")
+
+
+# ---- height-to-volume tables ----------------------------------------------------------------
+
+
+def test_height_volume_table_rows():
+    from geolevel.container import height_volume_table
+
+    c = cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002)
+    rows = height_volume_table(c, 1.0)
+    assert rows.shape == (99, 2)  # 0, 1, ..., 97 mm and the brim at 98 mm
+    np.testing.assert_allclose(rows[:-1, 0], np.arange(98.0))
+    assert rows[-1, 0] == pytest.approx(98.0, abs=1e-9)
+    np.testing.assert_allclose(rows[:, 1], math.pi * 19.0**2 * rows[:, 0] / 1000, rtol=1e-12)  # mm^3 -> mL
+    assert height_volume_table(c, 98.0).shape == (2, 2)  # a step that divides the height: no repeat
+    assert height_volume_table(c, 500.0).tolist() == [[0.0, 0.0], [pytest.approx(98.0), pytest.approx(c.capacity() * 1e6)]]
+
+
+@pytest.mark.parametrize("step, message", [(0.0, r"`step_mm` must be > 0"), (-1.0, r"`step_mm` must be > 0"), (1e-4, r"makes 980001 rows")])
+def test_height_volume_table_bad_step(step, message):
+    from geolevel.container import height_volume_table
+
+    with pytest.raises(InputError, match=message):
+        height_volume_table(cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002), step)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: frustum("f", bottom_outer_radius=0.03, top_outer_radius=0.045, height=0.12, wall=0.002, bottom=0.005),
+    lambda: box("b", width=0.06, depth=0.025, height=0.09, wall=0.0012, bottom=0.0015, closed=True),
+], ids=["frustum", "closed-box"])
+def test_volume_table_round_trips_through_the_entry(make):
+    from geolevel.container import height_volume_table, volume_table_entry
+
+    c = make()
+    table = volume_table_entry(c, 2.5)
+    entry = {**to_spec(c), "volume_table": table}
+    again = from_spec(entry)
+    assert to_spec(again)["volume_table"] == table
+    rows = height_volume_table(again, 2.5)
+    np.testing.assert_allclose(rows, np.array([table["height_mm"], table["volume_ml"]]).T, atol=1e-6)
+
+
+def test_mesh_entry_with_its_table(tmp_path):
+    from geolevel.container import volume_table_entry
+
+    vo, fo, vi, fi = lathe_cup()
+    trimesh.Trimesh(vo * 1000, fo).export(tmp_path / "cup.ply")
+    trimesh.Trimesh(vi * 1000, fi).export(tmp_path / "cup_inner.ply")
+    entry = {"kind": "mesh", "name": "cup", "outer": "cup.ply", "inner": "cup_inner.ply"}
+    c = from_spec(entry, base_dir=tmp_path)
+    entry["volume_table"] = volume_table_entry(c, 5.0)
+    assert from_spec(entry, base_dir=tmp_path).capacity() == c.capacity()
+
+
+def _table_entry():
+    return {"kind": "cylinder", "name": "c", "outer_radius": 20, "height": 100, "wall": 1, "bottom": 2,
+            "volume_table": {"height_mm": [0.0, 50.0, 98.0], "volume_ml": [0.0, 56.705747, 111.143265]}}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"outer_radius": 20.5}, r"t.json: 'c': `volume_table` row 1 \(50 mm\) says 56.7057 mL but the geometry holds 59.7\d* mL; regenerate"),
+        ({"volume_table": [1, 2]}, r"`volume_table` must be an object with exactly `height_mm` and `volume_ml`, got list"),
+        ({"volume_table": {"height_mm": [0, 1], "volume_ml": [0, 1], "note": 1}}, r"with exactly `height_mm` and `volume_ml`, got \['height_mm', 'note', 'volume_ml'\]"),
+        ({"volume_table": {"height_mm": [0, "1"], "volume_ml": [0, 1]}}, r"`volume_table` `height_mm` must be a list of numbers"),
+        ({"volume_table": {"height_mm": [0, 1], "volume_ml": [0, float("nan")]}}, r"`volume_table` `volume_ml` must be finite"),
+        ({"volume_table": {"height_mm": [0, 1, 2], "volume_ml": [0, 1]}}, r"must have the same length >= 2, got 3 and 2"),
+        ({"volume_table": {"height_mm": [0], "volume_ml": [0]}}, r"must have the same length >= 2, got 1 and 1"),
+        ({"volume_table": {"height_mm": [1, 2], "volume_ml": [0, 1]}}, r"`height_mm` must start at 0 and increase"),
+        ({"volume_table": {"height_mm": [0, 2, 2], "volume_ml": [0, 1, 1]}}, r"`height_mm` must start at 0 and increase"),
+        ({"volume_table": {"height_mm": [0, 1, 2], "volume_ml": [0, 2, 1]}}, r"`volume_ml` must not decrease, got 2 then 1 at row 2"),
+        ({"volume_table": {"height_mm": [0, 99], "volume_ml": [0, 112]}}, r"`volume_table` goes up to 99 mm, above the brim of 'c' \(98 mm\)"),
+    ],
+)
+def test_volume_table_is_checked(change, message):
+    entry = {**_table_entry(), **change}
+    with pytest.raises(GeometryError, match=message):
+        from_spec(entry, source="t.json")
+
+
+def test_volume_table_tolerates_its_rounding_only():
+    entry = _table_entry()
+    assert from_spec(entry).capacity() * 1e6 == pytest.approx(111.143265, abs=1e-6)
+    entry["volume_table"]["volume_ml"][1] += 1e-4  # 1e-6 of the capacity is 1.1e-4 mL
+    from_spec(entry)
+    entry["volume_table"]["volume_ml"][1] += 2e-4
+    with pytest.raises(GeometryError, match="row 1"):
+        from_spec(entry)
