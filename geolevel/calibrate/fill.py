@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..container.model import Container
-from ..container.spec import from_spec
+from ..container.spec import VOLUME_TABLE_KEY, from_spec, volume_table_entry
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import InputError
 from ..tolerances import FILL_MAX_TILT_RAD
@@ -259,6 +259,14 @@ def _updated(container: Container, dims: dict, theta: dict, extra_fields: dict) 
     for key in dims:
         spec[key] = float(round(spec[key] * MM_PER_M, 4))
     spec.update(extra_fields)
+    table = spec.pop(VOLUME_TABLE_KEY, None)
+    calibrated = from_spec(spec, source=f"fill calibration of {container.name!r}")
+    if table is None:
+        return calibrated
+    # The entry's height-to-volume table is derived data: it is redrawn for the new geometry.
+    h = table.get("height_mm", [])
+    step = float(h[1] - h[0]) if len(h) > 1 else 1.0
+    spec[VOLUME_TABLE_KEY] = volume_table_entry(calibrated, step)
     return from_spec(spec, source=f"fill calibration of {container.name!r}")
 
 

@@ -228,3 +228,16 @@ def test_samples_file_round_trip(tmp_path, rendered):
     (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
     with pytest.raises(DatasetError, match=r"images\[1\].volume_ml must be a number"):
         images_from_samples_file(tmp_path / "s.json")
+
+
+def test_an_entry_with_a_volume_table_gets_it_redrawn():
+    from geolevel.container.spec import volume_table_entry
+
+    true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    spec = dict(entry.spec)
+    spec["volume_table"] = volume_table_entry(entry, 5.0)
+    cal = fit_fill(from_spec(spec), samples_of(true, (0.02, 0.05, 0.08)), FillCalibrationOptions(parameters=("bottom",)))
+    table = cal.container.spec["volume_table"]
+    assert table["height_mm"][1] - table["height_mm"][0] == pytest.approx(5.0)
+    assert table["volume_ml"][-1] == pytest.approx(cal.container.capacity() * 1e6, rel=1e-6)
