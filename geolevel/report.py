@@ -29,8 +29,12 @@ def _breakdown(records, key, bins=None):
     return [f"| {key} | instances | estimated | median abs err mm | MAPE |", "|---|---|---|---|---|"] + rows
 
 
-def markdown_report(results: dict, dataset: str, split: str) -> str:
-    """The report of a results dict ``{"instances": [...], "metrics": {...}}``."""
+def markdown_report(results: dict, dataset: str, split: str, plots: dict | None = None) -> str:
+    """The report of a results dict ``{"instances": [...], "metrics": {...}}``.
+
+    ``plots`` maps a plot's name (`geolevel.report_plots.error_plots`) to its image file,
+    linked from the report.
+    """
     m = results.get("metrics", {})
     rec = results.get("instances", [])
     lines = [f"# geolevel evaluation: {dataset} [{split}]", ""]
@@ -50,6 +54,15 @@ def markdown_report(results: dict, dataset: str, split: str) -> str:
             f"confidence >= 0.5 the worst is {m['confident_max_err_mm']:.2f} mm.", "",
             f"Volume |error|: median {m['volume_abs_err_ml']['median']:.2f} mL ({m['volume_abs_err_pct']['median']:.2f} %).", "",
         ]
+    if m.get("pose"):
+        p = m["pose"]
+        tr, rot = p["translation_err_mm"], p["rotation_err_deg"]
+        lines += ["## Estimated poses", "",
+                  f"{p['ok']} of {p['n']} containers got a pose (statuses {p['statuses']}); translation error median "
+                  f"{tr['median']:.2f} mm, p95 {tr['p95']:.2f} mm; rotation error median {rot['median']:.2f} deg, p95 "
+                  f"{rot['p95']:.2f} deg (up to each shape's symmetries); {p['median_ms_per_container']:.1f} ms per container.", ""]
+    for name, path in (plots or {}).items():
+        lines += [f"![{name.replace('_', ' ')}]({path})", ""]
     for title, key, bins in (("By container", "container", None), ("By liquid", "liquid", None), ("By lighting", "lighting", None),
                              ("By camera elevation (degrees)", "elevation_deg", [(-90, 10), (10, 25), (25, 40), (40, 90)]),
                              ("By fill fraction", "fill_fraction", [(0, 0.25), (0.25, 0.5), (0.5, 0.75), (0.75, 1.01)])):

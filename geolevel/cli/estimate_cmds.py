@@ -150,10 +150,19 @@ def cmd_eval(args) -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(results, indent=1, default=float) + "\n")
-    report = markdown_report(results, str(args.dataset), args.split)
+    plots = {}
     if args.report:
-        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.report).write_text(report + "\n")
+        from ..dataset.files import write_rgb
+        from ..report_plots import error_plots
+
+        rep = Path(args.report)
+        rep.parent.mkdir(parents=True, exist_ok=True)
+        for name, img in error_plots(run.instances).items():
+            write_rgb(rep.with_name(f"{rep.stem}_{name}.png"), img)
+            plots[name] = f"{rep.stem}_{name}.png"
+    report = markdown_report(results, str(args.dataset), args.split, plots=plots)
+    if args.report:
+        rep.write_text(report + "\n")
     print(report)
     return 0
 

@@ -99,6 +99,11 @@ def test_demo_and_eval_on_fixtures(tmp_path, capsys):
     assert main(["eval", str(FIXTURES), "--split", "val", "--json", str(tmp_path / "r.json"), "--report", str(tmp_path / "r.md")]) == 0
     report = (tmp_path / "r.md").read_text()
     assert "F1@0.5" in report and "By container" in report
+    for name in ("error_vs_elevation", "error_vs_fill"):
+        assert f"](r_{name}.png)" in report
+        from geolevel.dataset.files import read_rgb
+
+        assert read_rgb(tmp_path / f"r_{name}.png").shape == (420, 640, 3)
     results = json.loads((tmp_path / "r.json").read_text())
     assert results["split"] == "val" and len(results["instances"]) == summary["instances"]
 
