@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import InputError
 from .initial import pose_from_box
-from .refine import PoseRefinement, RefineOptions, refine_poses
+from .refine import PoseRefinement, RefineOptions, refine_poses, search_evidence
 
 
 def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, options: RefineOptions | None = None) -> list:
@@ -82,8 +82,10 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     chosen = [containers[k] for k in todo]
     n_turns = 1 if all(starts[k][0] is starts[k][-1] for k in todo) else len(turns)
     best = [None] * len(todo)
+    # One edge map for all starts: they search about the same regions of the same image.
+    evidence = search_evidence(image, camera, chosen * n_turns, plane, [starts[k][j] for j in range(n_turns) for k in todo], options)
     for j in range(n_turns):
-        fits = refine_poses(image, camera, chosen, plane, [starts[k][j] for k in todo], options)
+        fits = refine_poses(image, camera, chosen, plane, [starts[k][j] for k in todo], options, evidence=evidence)
         for i, fit in enumerate(fits):
             if best[i] is None or _better(fit, best[i]):
                 best[i] = fit

@@ -971,7 +971,8 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
     return PoseRefinement(OK, "", camera_from_container=final.camera_from_container, plane_pose=final, **out)
 
 
-def refine_poses(image, camera: Camera, containers, plane: Plane, initials, options: RefineOptions | None = None):
+def refine_poses(image, camera: Camera, containers, plane: Plane, initials, options: RefineOptions | None = None,
+                 evidence: EdgeEvidence | None = None):
     """Refine all containers of one image; the edge evidence is computed once and shared.
 
     Nearer containers (by the initial guesses' distance from the camera) are refined first, and
@@ -1025,12 +1026,8 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
         if not isinstance(c, Container):
             raise DTypeError(f"`containers[{k}]` must be a geolevel Container, got {type(c).__name__}")
     poses = [_as_plane_pose(p, plane, c) for p, c in zip(ins, cs)]
-    regions = [_search_region_px(camera, p, _Model(c, 16), opt) for p, c in zip(poses, cs)]
-    boxes = [r for r in regions if r is not None and r[2] > 0 and r[3] > 0 and r[0] < camera.width and r[1] < camera.height]
-    evidence = None
-    if boxes:
-        b = np.array(boxes)
-        evidence = edge_evidence(image, opt, roi=(b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()))
+    if evidence is None:
+        evidence = search_evidence(image, camera, cs, plane, poses, opt)
     order = np.argsort([float(np.linalg.norm(p.camera_from_container[:3, 3])) for p in poses])
     out = [None] * len(cs)
     done_outlines = []
@@ -1043,6 +1040,23 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
         if np.all(model_depths(cs[k], T) > MIN_DEPTH_M):
             done_outlines = done_outlines + [silhouette_polygon(camera, T, cs[k], segments=32)]
     return out
+
+
+def search_evidence(image, camera: Camera, containers, plane: Plane, initials, options: RefineOptions | None = None):
+    """The `EdgeEvidence` over the union of the search regions of all ``initials`` (None if none is in view).
+
+    Computed once, it serves every `refine_poses` call on the same image whose starts lie within
+    those regions (several yaw starts, say).
+    """
+    opt = options or RefineOptions()
+    cs = list(containers)
+    poses = [_as_plane_pose(p, plane, c) for p, c in zip(initials, cs)]
+    regions = [_search_region_px(camera, p, _Model(c, 16), opt) for p, c in zip(poses, cs)]
+    boxes = [r for r in regions if r is not None and r[2] > 0 and r[3] > 0 and r[0] < camera.width and r[1] < camera.height]
+    if not boxes:
+        return None
+    b = np.array(boxes)
+    return edge_evidence(image, opt, roi=(b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()))
 
 
 def model_depths(container: Container, camera_from_container) -> np.ndarray:
