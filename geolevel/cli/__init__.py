@@ -18,11 +18,11 @@ from ..errors import GeolevelError
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    from . import calibrate_cmds, catalog_cmds, data_cmds, estimate_cmds
+    from . import calibrate_cmds, catalog_cmds, data_cmds, estimate_cmds, glasses_cmds
 
     p = argparse.ArgumentParser(prog="geolevel", description="Liquid levels through transparent containers.")
     sub = p.add_subparsers(dest="command", required=True)
-    for module in (catalog_cmds, estimate_cmds, data_cmds, calibrate_cmds):
+    for module in (catalog_cmds, estimate_cmds, data_cmds, calibrate_cmds, glasses_cmds):
         module.register(sub)
     return p
 

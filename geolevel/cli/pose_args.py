@@ -113,7 +113,7 @@ def support_plane(args, image, camera):
         from ..markers import BoardSpec
         from ..pose.board_plane import plane_from_board
 
-        if not (args.board and args.board_square_mm and args.board_marker_mm):
+        if not (getattr(args, "board", None) and getattr(args, "board_square_mm", None) and getattr(args, "board_marker_mm", None)):
             raise InputError("`--plane board` needs `--board XxY --board-square-mm S --board-marker-mm M`")
         spec = BoardSpec(args.board[0], args.board[1], mm_to_m(args.board_square_mm), mm_to_m(args.board_marker_mm),
                          args.board_dictionary)

@@ -1,0 +1,94 @@
+"""``geolevel glasses``: size, pose and fill of unknown glasses in one image (mm, mL at this boundary)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def glass_dict(est, bbox) -> dict:
+    """One glass's JSON object: lengths in mm, volumes in mL, the pose row-major (mm)."""
+    from ..glasses.model import KEYPOINT_NAMES
+
+    T = None
+    if est.camera_from_container is not None:
+        M = est.camera_from_container.copy()
+        M[:3, 3] *= 1e3
+        T = [float(v) for v in M.reshape(16)]
+    mm = lambda v: None if v is None else float(v) * 1e3  # noqa: E731
+    kp = est.keypoints if est.ok else est.observed_keypoints
+    return {
+        "status": est.status, "reason": est.reason, "confidence": float(est.confidence),
+        "radius_mm": mm(est.radius), "height_mm": mm(est.height),
+        "taper_deg": None if est.taper is None else float(np.degrees(est.taper)),
+        "liquid_h_mm": mm(est.liquid_height), "fill_fraction": est.fill_fraction,
+        "volume_ml": None if est.volume is None else est.volume * 1e6,
+        "free_volume_75_ml": None if est.free_volume(0.75) is None else est.free_volume(0.75) * 1e6,
+        "pour_target_mm": None if est.pour_target is None else [float(v) * 1e3 for v in est.pour_target],
+        "camera_from_container": T,
+        "keypoints": {n: (None if not np.all(np.isfinite(p)) else [float(p[0]), float(p[1])]) for n, p in zip(KEYPOINT_NAMES, kp)},
+        "bbox": [float(v) for v in bbox],
+        "quantity_status": dict(est.quantity_status), "quantity_reason": dict(est.quantity_reason),
+        "std": {k: float(v) for k, v in est.std.items()},
+    }
+
+
+def cmd_glasses(args) -> int:
+    """Glasses in one image: keypoints in each box, lifted on the support plane; JSON and an overlay."""
+    from .. import overlay
+    from ..camera import load_camera
+    from ..dataset.files import read_rgb, write_rgb
+    from ..errors import InputError
+    from ..glasses.pipeline import estimate_glass
+
+    camera = load_camera(args.camera)
+    image = read_rgb(args.image)
+    if not args.box:
+        raise InputError("give each glass's region with --box X Y W H (a detector can supply them: geolevel.detect)")
+    from .pose_args import support_plane
+
+    plane = support_plane(args, image, camera)
+    results, ests = [], []
+    for box in args.box:
+        est = estimate_glass(image, camera, plane, box)
+        ests.append(est)
+        results.append(glass_dict(est, box))
+    text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    else:
+        print(text)
+    if args.overlay:
+        img = image
+        for est, box in zip(ests, args.box):
+            x, y, w, h = box
+            img = overlay.draw_polyline(img, np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h], [x, y]], float),
+                                        overlay.GREEN if est.ok else (255, 0, 0), thickness=1)
+            kp = est.keypoints if est.ok else est.observed_keypoints
+            for p in kp[np.all(np.isfinite(kp), axis=1)]:
+                img = overlay.draw_polyline(img, np.array([p - [3, 0], p + [3, 0]]), overlay.GREEN, thickness=2)
+            label = f"r {est.radius * 1e3:.0f} h {est.height * 1e3:.0f} mm {est.volume * 1e6:.0f} mL" if est.ok and est.volume is not None else est.status
+            img = overlay.draw_text(img, label, np.array([x, max(10.0, y - 6)]))
+        write_rgb(args.overlay, img)
+    for r in results:
+        print(f"glass {r['bbox']}: {r['status']}" + (f" r {r['radius_mm']:.1f} mm h {r['height_mm']:.1f} mm" if r["status"] == "ok" else f" ({r['reason']})"),
+              file=sys.stderr)
+    return 0
+
+
+def register(sub) -> None:
+    """Add ``glasses``."""
+    s = sub.add_parser("glasses", help="size, pose and fill of unknown glasses (SPILL's job, classical)")
+    s.add_argument("image", help="RGB image file")
+    s.add_argument("--camera", required=True, help="camera file (JSON)")
+    s.add_argument("--plane", required=True,
+                   help="'depth' (fit to --depth) or a plane file {normal, offset_mm} (camera frame; geolevel.pose.plane_file)")
+    s.add_argument("--depth", help="16-bit depth PNG (for --plane depth)")
+    s.add_argument("--depth-scale", type=float, default=1.0, help="mm per depth unit (default 1)")
+    s.add_argument("--box", type=float, nargs=4, action="append", metavar=("X", "Y", "W", "H"), help="a glass's region; repeat per glass")
+    s.add_argument("--json", help="write results here (default: stdout)")
+    s.add_argument("--overlay", help="write the image with boxes, keypoints and sizes drawn")
+    s.set_defaults(func=cmd_glasses)

@@ -1,0 +1,27 @@
+"""Unknown glassware (SPILL's job, classically): keypoints, tapered-cylinder lifting, fill and volume.
+
+- `detect_keypoints`: the five SPILL keypoints and outline evidence inside a glass's box.
+- `lift_glass`: the tapered cylinder on the support plane from that evidence (CasADi), with
+  the liquid height, the volume and what the evidence cannot tell.
+- `estimate_glass`: both, for one box of an image.
+- `read_glasses_in_the_wild`: Glasses-in-the-Wild's COCO keypoints, to score the keypoints.
+
+Examples
+--------
+>>> from geolevel.glasses import KEYPOINT_NAMES
+>>> KEYPOINT_NAMES[0]
+'bottom_front'
+"""
+
+from .coco import CocoGlass, read_glasses_in_the_wild, score_keypoints
+from .evidence import GlassEvidence
+from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
+from .keypoints_gt import instance_keypoints, truth_keypoints
+from .lifting import LiftOptions, glass_keypoints, glass_pose, lift_glass
+from .model import KEYPOINT_NAMES, keypoints_3d, outline_points, spill_keypoints
+from .pipeline import estimate_glass
+from .result import GlassEstimate
+
+__all__ = ["CocoGlass", "GlassEstimate", "GlassEvidence", "KEYPOINT_NAMES", "KeypointOptions", "LiftOptions", "detect_keypoints",
+           "estimate_glass", "glass_keypoints", "glass_pose", "instance_keypoints", "is_stemmed", "keypoints_3d", "lift_glass",
+           "outline_points", "read_glasses_in_the_wild", "score_keypoints", "spill_keypoints", "truth_keypoints"]

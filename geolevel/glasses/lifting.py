@@ -1,0 +1,710 @@
+"""Lift a glass's image evidence to a tapered cylinder on the support plane, with CasADi.
+
+Unknowns: the base centre ``(x, y)`` on the plane (plane frame of `geolevel.pose.plane_frame`),
+the outer rim radius ``r1``, the outer height ``h`` and the taper (the wall's angle to the
+axis). They are found by minimising, with a pseudo-Huber loss, the reprojection error of all
+the evidence jointly:
+
+- the four glass keypoints (`geolevel.glasses.model`), in pixels;
+- rim edge points: Sampson distance to the rim circle's image conic;
+- base edge points: the same for the base circle (radius ``r1 - h tan(taper)``);
+- side edge points: Sampson distance to the pair of silhouette lines, the tangents from the
+  image of the cone's apex to the rim conic (``D = (a'Ca) C - (Ca)(Ca)'``; for a cylinder the
+  apex is the axis's vanishing point and the same formula holds).
+
+CasADi builds the residuals and their exact Jacobian once (an SX function, cached); a
+Levenberg-Marquardt loop with iteratively reweighted least squares minimises the robust cost
+(``solver="gauss-newton"``, the default, ~1 ms), or IPOPT does (``solver="ipopt"``, slower).
+Keypoints are undistorted first, so the model is a pinhole.
+
+Identifiability is read off the Jacobian at the solution: the one-sigma uncertainties
+``sigma^2 (J'WJ)^-1``. The taper trades against the base's position along the viewing
+direction (seen from low elevations the base keypoint's depth is ill-conditioned); when its
+uncertainty exceeds `LiftOptions.max_taper_std`, the fit is repeated with a Gaussian prior
+on the taper (SPILL's 3 degrees by default) and the taper's status says `PRIOR`, with why.
+
+The liquid's contact height then solves a one-dimensional problem on the fitted glass: the
+fluid keypoint and the liquid-line points against the front point and conic of the inner
+wall's circle at that height (perspective-correct, not a pixel ratio). The wall thickness,
+the bottom thickness and the meniscus cannot be seen in an image of the outer surface: they
+are options with documented defaults and their status is `ASSUMED`.
+
+Examples
+--------
+>>> import numpy as np
+>>> from geolevel import Camera
+>>> from geolevel.pose import Plane
+>>> from geolevel.glasses.evidence import GlassEvidence
+>>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+>>> table = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.3)
+>>> T = glass_pose(table, 0.02, 0.45)
+>>> xy = glass_keypoints(cam, T, 0.03, 0.04, 0.11, 0.06)
+>>> est = lift_glass(GlassEvidence(xy), cam, table)                # four keypoints: taper unidentified
+>>> est.status, est.quantity_status["taper"], round(float(np.degrees(est.taper)), 1)
+('ok', 'prior', 3.0)
+>>> from geolevel.glasses.model import outline_points
+>>> rim, base, sides = outline_points(cam, T, 0.03, 0.04, 0.11)
+>>> est = lift_glass(GlassEvidence(xy, rim_points=rim, base_points=base, side_points=sides), cam, table)
+>>> est.quantity_status["taper"], round(est.radius * 1e3, 2), round(est.height * 1e3, 2), round(float(np.degrees(est.taper)), 2)
+('fitted', 40.0, 110.0, 5.19)
+>>> round(est.liquid_height * 1e3, 2), round(est.volume * 1e6, 1)          # 60 - 7 (bottom) - 2.5 (meniscus)
+(50.5, 152.0)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..camera import Camera
+from ..container import frustum
+from ..errors import DTypeError, GeometryError, InputError
+from ..physics import MENISCUS_RISE_M
+from ..pose.initial import plane_frame
+from ..pose.plane import Plane
+from ..validate import as_int, as_scalar, choice
+from . import result as R
+from .evidence import GlassEvidence
+from .model import KEYPOINT_NAMES, casadi_ops, keypoints_3d, spill_keypoints
+from .result import GlassEstimate, failure
+
+SOLVERS = ("gauss-newton", "ipopt")
+
+#: Most sampled points per curve in one fit; more are thinned evenly (the cost is linear).
+MAX_RIM, MAX_BASE, MAX_SIDE, MAX_LIQUID = 48, 24, 48, 48
+
+
+@dataclass(frozen=True)
+class LiftOptions:
+    """Settings and assumptions of `lift_glass`.
+
+    Attributes
+    ----------
+    wall : float
+        Wall thickness (m) assumed, 2 mm: a drinking glass is 1.2-3.5 mm; images show only the
+        outer surface. It sets the inner radius (the volume) and the liquid line's radius.
+    bottom : float
+        Bottom thickness (m) assumed, 7 mm: the middle of pressed tumblers' 4-11 mm. Its error
+        moves the liquid height one for one.
+    meniscus : float
+        Rise (m) of the visible liquid line above the flat level at the wall (2.5 mm: water on
+        glass, `geolevel.physics.MENISCUS_RISE_M`); set 0 for liquids that do not wet glass.
+    robust_scale_px : float
+        Pseudo-Huber scale (px), 2: residuals beyond it count linearly.
+    pixel_sigma : float
+        Keypoint noise (px) for the uncertainties, 1.5 (at least the fit's RMS is used).
+    sample_weight : float
+        Weight of one sampled edge point relative to one keypoint coordinate, 0.25.
+    max_taper_std : float
+        Largest taper uncertainty (rad) for it to count as identified, 2 degrees.
+    taper_prior : float
+        The taper (rad) the fit is held near when it is not identified: SPILL's 3 degrees.
+    taper_prior_std : float
+        Width (rad) of that prior, 1 degree.
+    max_rms_px : float
+        RMS reprojection error (px) above which the tapered cylinder does not explain the
+        evidence (a stemmed glass, a glass lying down): 6.
+    radius_range, height_range : (float, float)
+        Plausible outer rim radius and height (m) of a drinking glass: 15-90 mm, 30-300 mm.
+    taper_range : (float, float)
+        Plausible taper (rad): -6 to 25 degrees.
+    max_axis_angle : float
+        Largest angle (rad) between the image of the plane's normal and the base-to-rim
+        direction for the glass to count as upright, 20 degrees.
+    iterations : int
+        Levenberg-Marquardt iterations at most, 40.
+    solver : {"gauss-newton", "ipopt"}
+    """
+
+    wall: float = 2.0e-3
+    bottom: float = 7.0e-3
+    meniscus: float = MENISCUS_RISE_M["glass"]
+    robust_scale_px: float = 2.0
+    pixel_sigma: float = 1.5
+    sample_weight: float = 0.25
+    max_taper_std: float = math.radians(2.0)
+    taper_prior: float = math.radians(3.0)
+    taper_prior_std: float = math.radians(1.0)
+    max_rms_px: float = 6.0
+    radius_range: tuple = (0.015, 0.09)
+    height_range: tuple = (0.03, 0.30)
+    taper_range: tuple = (math.radians(-6.0), math.radians(25.0))
+    max_axis_angle: float = math.radians(20.0)
+    iterations: int = 40
+    solver: str = "gauss-newton"
+
+    def __post_init__(self):
+        for name in ("wall", "bottom", "robust_scale_px", "pixel_sigma", "sample_weight", "max_taper_std",
+                     "taper_prior_std", "max_rms_px", "max_axis_angle"):
+            object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
+        object.__setattr__(self, "meniscus", as_scalar("meniscus", self.meniscus, nonnegative=True))
+        object.__setattr__(self, "taper_prior", as_scalar("taper_prior", self.taper_prior))
+        object.__setattr__(self, "iterations", as_int("iterations", self.iterations, minimum=1))
+        for name in ("radius_range", "height_range", "taper_range"):
+            lo, hi = (as_scalar(name, v) for v in getattr(self, name))
+            if not lo < hi:
+                raise InputError(f"`{name}` must be (low, high) with low < high, got {getattr(self, name)}")
+            object.__setattr__(self, name, (lo, hi))
+        choice("solver", self.solver, SOLVERS)
+
+
+def glass_pose(plane: Plane, x: float, y: float) -> np.ndarray:
+    """``camera_from_container`` of a glass standing at ``(x, y)`` of the plane frame (m).
+
+    The container's axes are the plane frame's (`geolevel.pose.plane_frame`): a round glass
+    has no yaw to find.
+
+    Examples
+    --------
+    >>> glass_pose(Plane([0.0, -1.0, 0.0], 0.2), 0.0, 0.5)[:3, 3].round(6).tolist()
+    [0.0, 0.2, 0.5]
+    """
+    if not isinstance(plane, Plane):
+        raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
+    T = np.eye(4)
+    T[0, 3], T[1, 3] = as_scalar("x", x), as_scalar("y", y)
+    return plane_frame(plane) @ T
+
+
+def glass_keypoints(camera: Camera, camera_from_container, r0: float, r1: float, h: float, z_contact: float,
+                    wall: float = LiftOptions.wall) -> np.ndarray:
+    """The five keypoints ``(5, 2)`` (px) of a glass; `geolevel.glasses.model.spill_keypoints`.
+
+    Examples
+    --------
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> T = glass_pose(Plane([0.0, -1.0, 0.0], 0.2), 0.0, 0.5)
+    >>> glass_keypoints(cam, T, 0.03, 0.03, 0.1, 0.05)[0].round(2).tolist()
+    [319.5, 494.82]
+    """
+    return spill_keypoints(camera, camera_from_container, r0, r1, h, z_contact, wall)
+
+
+def _adj3(M):
+    """Adjugate of a symmetric 3x3 CasADi matrix (the point conic of a dual conic, up to scale)."""
+    import casadi as ca
+
+    a, b, c = M[0, 0], M[0, 1], M[0, 2]
+    d, e, f = M[1, 1], M[1, 2], M[2, 2]
+    return ca.vertcat(ca.horzcat(d * f - e * e, c * e - b * f, b * e - c * d),
+                      ca.horzcat(c * e - b * f, a * f - c * c, b * c - a * e),
+                      ca.horzcat(b * e - c * d, b * c - a * e, a * d - b * b))
+
+
+def _sampson(M, pts, n):
+    """Sampson distances of ``n`` normalized points (CasADi ``(n, 2)``) to a conic M."""
+    import casadi as ca
+
+    out = []
+    for i in range(n):
+        x = ca.vertcat(pts[i, 0], pts[i, 1], 1)
+        g = M @ x
+        out.append((x.T @ g) / (2 * ca.sqrt(g[0] ** 2 + g[1] ** 2) + 1e-300))
+    return ca.vertcat(*out)
+
+
+_FUNCTION = {}
+
+
+def _residual_function():
+    """CasADi ``F(v, p) -> (r, J)``: weighted residuals (px) and their Jacobian, built once."""
+    if "F" in _FUNCTION:
+        return _FUNCTION["F"]
+    import casadi as ca
+
+    ops = casadi_ops()
+    v = ca.SX.sym("v", 5)  # bx, by, log r1, log h, taper
+    bx, by, r1, h, th = v[0], v[1], ca.exp(v[2]), ca.exp(v[3]), v[4]
+    r0 = r1 - h * ca.tan(th)
+    hc, f = ca.SX.sym("hc"), ca.SX.sym("f")
+    Rp = ca.SX.sym("Rp", 3, 3)
+    tp = ca.SX.sym("tp", 3)
+    kp = ca.SX.sym("kp", 4, 2)
+    kw = ca.SX.sym("kw", 4)
+    rim, base, side = ca.SX.sym("rim", MAX_RIM, 2), ca.SX.sym("base", MAX_BASE, 2), ca.SX.sym("side", MAX_SIDE, 2)
+    rw, bw, sw = ca.SX.sym("rw", MAX_RIM), ca.SX.sym("bw", MAX_BASE), ca.SX.sym("sw", MAX_SIDE)
+    prior = ca.SX.sym("prior", 2)  # taper prior mean, weight (px per rad)
+    c = ca.vertcat(-bx, -by, hc)
+    P = keypoints_3d(c, r0, r1, h, h / 2, 0.0, ops)[:4, :]
+    res = []
+    B = ca.vertcat(bx, by, 0)
+    for i in range(4):
+        q = Rp @ (P[i, :].T + B) + tp
+        res += [kw[i] * f * (q[0] / q[2] - kp[i, 0]), kw[i] * f * (q[1] / q[2] - kp[i, 1])]
+    Tc = Rp @ ca.vertcat(bx, by, h) + tp
+    Bc = Rp @ B + tp
+
+    def conic(centre, radius):
+        H = ca.horzcat(Rp[:, 0], Rp[:, 1], centre)
+        return _adj3(H @ ca.diag(ca.vertcat(radius**2, radius**2, -1)) @ H.T)
+
+    Cr, Cb = conic(Tc, r1), conic(Bc, r0)
+    a = r1 * Bc - r0 * Tc
+    g = Cr @ a
+    D = (a.T @ g) * Cr - g @ g.T
+    r = ca.vertcat(*res, rw * f * _sampson(Cr, rim, MAX_RIM), bw * f * _sampson(Cb, base, MAX_BASE),
+                   sw * f * _sampson(D, side, MAX_SIDE), prior[1] * (th - prior[0]))
+    p = ca.vertcat(hc, f, ca.reshape(Rp, 9, 1), tp, ca.reshape(kp, 8, 1), kw, ca.reshape(rim, -1, 1), rw,
+                   ca.reshape(base, -1, 1), bw, ca.reshape(side, -1, 1), sw, prior)
+    F = ca.Function("glass_residuals", [v, p], [r, ca.jacobian(r, v)])
+    _FUNCTION["F"] = F
+    _FUNCTION["np"] = int(p.numel())
+    _FUNCTION["nr"] = int(r.numel())
+    return F
+
+
+def _model_function():
+    """CasADi ``G(v, q) -> (m, dm/dv)``: keypoint residuals (px), rim, base and side conics, prior; built once.
+
+    The Sampson distances of the sampled points to the three conics are evaluated in numpy
+    (`_sampson_np`) from ``m`` and chained with ``dm/dv``: the expression graph stays small.
+    """
+    if "G" in _FUNCTION:
+        return _FUNCTION["G"]
+    import casadi as ca
+
+    ops = casadi_ops()
+    v = ca.SX.sym("v", 5)
+    bx, by, r1, h, th = v[0], v[1], ca.exp(v[2]), ca.exp(v[3]), v[4]
+    r0 = r1 - h * ca.tan(th)
+    q = ca.SX.sym("q", 2 + 9 + 3 + 8 + 4 + 2)
+    hc, f = q[0], q[1]
+    Rp = ca.reshape(q[2:11], 3, 3)
+    tp = q[11:14]
+    kp = ca.reshape(q[14:22], 4, 2)
+    kw = q[22:26]
+    prior = q[26:28]
+    c = ca.vertcat(-bx, -by, hc)
+    P = keypoints_3d(c, r0, r1, h, h / 2, 0.0, ops)[:4, :]
+    B = ca.vertcat(bx, by, 0)
+    res = []
+    for i in range(4):
+        x = Rp @ (P[i, :].T + B) + tp
+        res += [kw[i] * f * (x[0] / x[2] - kp[i, 0]), kw[i] * f * (x[1] / x[2] - kp[i, 1])]
+    Tc = Rp @ ca.vertcat(bx, by, h) + tp
+    Bc = Rp @ B + tp
+
+    def conic(centre, radius):
+        H = ca.horzcat(Rp[:, 0], Rp[:, 1], centre)
+        return _adj3(H @ ca.diag(ca.vertcat(radius**2, radius**2, -1)) @ H.T)
+
+    Cr, Cb = conic(Tc, r1), conic(Bc, r0)
+    a = r1 * Bc - r0 * Tc
+    g = Cr @ a
+    D = (a.T @ g) * Cr - g @ g.T
+    # Conics are defined up to scale: normalise them so that float64 keeps their precision.
+    Cr, Cb, D = Cr / ca.norm_fro(Cr), Cb / ca.norm_fro(Cb), D / ca.norm_fro(D)
+    m = ca.vertcat(*res, ca.reshape(Cr, 9, 1), ca.reshape(Cb, 9, 1), ca.reshape(D, 9, 1), prior[1] * (th - prior[0]))
+    G = ca.Function("glass_model", [v, q], [m, ca.jacobian(m, v)])
+    _FUNCTION["G"] = G
+    return G
+
+
+def _sampson_np(M, x, f):
+    """Sampson distances (px) of points ``x`` ``(n, 3)`` (normalized, homogeneous) to conic ``M`` and their gradient in M ``(n, 9)``."""
+    g = x @ M.T  # (n, 3): M x
+    N = (g * x).sum(axis=1)
+    nrm = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2) + 1e-300
+    den = 2 * nrm
+    s = N / den
+    # d/dM_ij (column-major flattening, index i + 3 j, as CasADi's reshape).
+    xx = x[:, :, None] * x[:, None, :]  # x_i x_j
+    dden = np.zeros_like(xx)
+    dden[:, 0, :] = 2 * g[:, 0:1] * x / nrm[:, None]
+    dden[:, 1, :] = 2 * g[:, 1:2] * x / nrm[:, None]
+    grad = xx / den[:, None, None] - (N / den**2)[:, None, None] * dden
+    return f * s, f * grad.transpose(0, 2, 1).reshape(len(x), 9)
+
+
+def _fast_residuals(G, v, q, blocks, f, sample_w):
+    m, dm = G(v, q)
+    m = np.asarray(m).ravel()
+    dm = np.asarray(dm)
+    r = [m[:8]]
+    J = [dm[:8]]
+    for k, pts in enumerate(blocks):
+        if len(pts):
+            sl = slice(8 + 9 * k, 17 + 9 * k)
+            s, ds = _sampson_np(m[sl].reshape(3, 3, order="F"), pts, f)
+            r.append(sample_w * s)
+            J.append(sample_w * ds @ dm[sl])
+    r.append(m[-1:])
+    J.append(dm[-1:])
+    return np.concatenate(r), np.concatenate(J)
+
+
+def _thin(pts, n):
+    if len(pts) <= n:
+        return pts
+    return pts[np.linspace(0, len(pts) - 1, n).round().astype(int)]
+
+
+def _pack(block, weight, n):
+    pts = np.zeros((n, 2))
+    w = np.zeros(n)
+    block = _thin(block, n)
+    pts[: len(block)] = block
+    w[: len(block)] = weight
+    return pts, w
+
+
+@dataclass
+class _Problem:
+    base_p: np.ndarray
+    n_kp: int
+    n_samples: int
+
+
+def _parameters(hc, f, Rp, tp, kp_n, kw, rim, base, side, prior, sample_w):
+    rim_p, rim_w = _pack(rim, sample_w, MAX_RIM)
+    base_p, base_w = _pack(base, sample_w, MAX_BASE)
+    side_p, side_w = _pack(side, sample_w, MAX_SIDE)
+    return np.concatenate([[hc, f], Rp.reshape(-1, order="F"), tp, kp_n.reshape(-1, order="F"), kw,
+                           rim_p.reshape(-1, order="F"), rim_w, base_p.reshape(-1, order="F"), base_w,
+                           side_p.reshape(-1, order="F"), side_w, prior])
+
+
+def _solve_lm(fun, v0, opt, lower, upper):
+    """IRLS Levenberg-Marquardt on the pseudo-Huber cost; returns v, weights, iterations, status."""
+    delta = opt.robust_scale_px
+    v = v0.copy()
+    lam = 1e-3
+
+    def robust(rr):
+        return float(np.sum(2 * delta**2 * (np.sqrt(1 + (rr / delta) ** 2) - 1)))
+
+    r, J = fun(v)
+    cost = robust(r)
+    it = 0
+    status = "max_iterations"
+    for _ in range(opt.iterations):
+        it += 1
+        w = 1.0 / np.sqrt(np.sqrt(1 + (r / delta) ** 2))  # sqrt of the IRLS weight
+        Jw, rw = J * w[:, None], r * w
+        A = Jw.T @ Jw
+        g = Jw.T @ rw
+        improved = False
+        for _ in range(10):
+            step = -np.linalg.solve(A + lam * (np.diag(np.diag(A)) + 1e-12 * np.eye(5)), g)
+            vn = np.clip(v + step, lower, upper)
+            rn, Jn = fun(vn)
+            cn = robust(rn) if np.all(np.isfinite(rn)) else np.inf
+            if cn < cost:
+                improved = True
+                dv = np.abs(vn - v).max()
+                v, r, J, cost = vn, rn, Jn, cn
+                lam = max(lam / 5, 1e-9)
+                break
+            lam *= 8
+        if not improved or dv < 1e-8:
+            status = "converged"
+            break
+    w = 1.0 / np.sqrt(1 + (r / delta) ** 2)
+    return v, r, J, w, it, status
+
+
+def _solve_ipopt(v0, p, opt, lower, upper):
+    import casadi as ca
+
+    key = "ipopt"
+    if key not in _FUNCTION:
+        F = _residual_function()
+        v = ca.SX.sym("v", 5)
+        pp = ca.SX.sym("p", _FUNCTION["np"])
+        r = F(v, pp)[0]
+        d = opt.robust_scale_px
+        obj = ca.sum1(2 * d**2 * (ca.sqrt(1 + (r / d) ** 2) - 1))
+        _FUNCTION[key] = ca.nlpsol("glass_fit", "ipopt", {"x": v, "p": pp, "f": obj},
+                                   {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": 100})
+    sol = _FUNCTION[key](x0=v0, p=p, lbx=lower, ubx=upper)
+    stats = _FUNCTION[key].stats()
+    return np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)), str(stats.get("return_status", ""))
+
+
+def _check(camera, plane, evidence, options):
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    if not isinstance(plane, Plane):
+        raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
+    if not isinstance(evidence, GlassEvidence):
+        raise DTypeError(f"`evidence` must be a GlassEvidence, got {type(evidence).__name__}")
+    opt = options or LiftOptions()
+    if not isinstance(opt, LiftOptions):
+        raise DTypeError(f"`options` must be LiftOptions, got {type(opt).__name__}")
+    return opt
+
+
+def _ray_plane(ray, plane):
+    den = float(ray @ plane.normal)
+    if abs(den) < 1e-12:
+        return None
+    t = -plane.offset / den
+    return None if t <= 0 else t * ray
+
+
+def _initial(kp_n, has, hc, C, Cinv, plane, opt):
+    """Base position, radius and height by a search over heights: the rim keypoints lifted to each.
+
+    For each height the two rim-side keypoints are lifted onto the plane raised by it: their
+    midpoint and half distance are the rim's centre and radius, the base keypoint's offset from
+    the axis gives the base radius; the height whose model best reprojects the top-front and
+    base keypoints wins.
+    """
+    rays = np.concatenate([kp_n, np.ones((len(kp_n), 1))], axis=1)
+    den = rays @ plane.normal
+    # The rim below the camera: a plane raised to the camera's height would shrink the glass to nothing.
+    hs = np.linspace(opt.height_range[0], min(opt.height_range[1], 0.95 * hc), 160)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(plane.offset - hs[:, None]) / den[None, :]  # (H, 4): ray parameter on each raised plane
+        t[:, 0] = -plane.offset / den[0]
+        P = t[:, :, None] * rays[None]  # camera frame
+        Pp = P @ Cinv[:3, :3].T + Cinv[:3, 3]  # plane frame
+        centre = 0.5 * (Pp[:, 2, :2] + Pp[:, 3, :2])
+        r1 = 0.5 * np.linalg.norm(Pp[:, 2, :2] - Pp[:, 3, :2], axis=1)
+        dist = np.linalg.norm(centre, axis=1)
+        X = -centre / dist[:, None]
+        d = Pp[:, 0, :2] - centre
+        # The rim keypoints alone scale freely about the camera centre; the base keypoint fixes the
+        # scale only once the base radius is held to a plausible taper.
+        r0 = np.clip((d * X).sum(axis=1), r1 - hs * math.tan(opt.taper_range[1]), r1 - hs * math.tan(opt.taper_range[0]))
+        tf = np.concatenate([centre + r1[:, None] * X, hs[:, None]], axis=1) @ C[:3, :3].T + C[:3, 3]
+        bfp = np.concatenate([centre + r0[:, None] * X, np.zeros((len(hs), 1))], axis=1) @ C[:3, :3].T + C[:3, 3]
+        err = ((bfp[:, :2] / bfp[:, 2:] - kp_n[0]) ** 2).sum(axis=1)
+        if has[1]:
+            err = err + ((tf[:, :2] / tf[:, 2:] - kp_n[1]) ** 2).sum(axis=1)
+    ok = (t > 0).all(axis=1) & (dist > 1.05 * r1) & (r1 > 0) & np.isfinite(err) & (tf[:, 2] > 0) & (bfp[:, 2] > 0)
+    if not ok.any():
+        return None
+    k = int(np.flatnonzero(ok)[np.argmin(err[ok])])
+    R1 = float(np.clip(r1[k], *opt.radius_range))
+    taper = float(np.clip(math.atan2(R1 - r0[k], hs[k]), *opt.taper_range))
+    return np.array([centre[k, 0], centre[k, 1], math.log(R1), math.log(hs[k]), taper])
+
+
+def _covariance(J, w, sigma):
+    Jw = J * np.sqrt(w)[:, None]
+    A = Jw.T @ Jw
+    try:
+        return sigma**2 * np.linalg.inv(A + 1e-18 * np.eye(5))
+    except np.linalg.LinAlgError:
+        return np.full((5, 5), np.inf)
+
+
+def _liquid(kp_fluid_n, liquid_n, fit, Rp, tp, hc, f, opt):
+    """Contact height (m above the outer bottom) from the fluid keypoint and liquid-line points, and its std."""
+    bx, by, r1, h, th = fit
+    t = math.tan(th)
+    r0 = r1 - h * t
+    c = np.array([-bx, -by, hc])
+    X = c[:2] / np.linalg.norm(c[:2])
+    z_lo, z_hi = opt.bottom, h
+    zs = np.linspace(z_lo, z_hi, 241)
+    cost = np.zeros_like(zs)
+    r_in = r0 + zs * t - opt.wall * math.sqrt(1 + t * t)
+    if kp_fluid_n is not None:
+        Q = np.stack([bx + r_in * X[0], by + r_in * X[1], zs], axis=1) @ Rp.T + tp
+        e = f * (Q[:, :2] / Q[:, 2:] - kp_fluid_n)
+        cost += (e**2).sum(axis=1)
+    if len(liquid_n):
+        d = opt.robust_scale_px
+        x = np.concatenate([liquid_n, np.ones((len(liquid_n), 1))], axis=1)
+        centres = np.stack([np.full_like(zs, bx), np.full_like(zs, by), zs], axis=1) @ Rp.T + tp
+        H = np.stack([np.broadcast_to(Rp[:, 0], centres.shape), np.broadcast_to(Rp[:, 1], centres.shape), centres], axis=2)
+        D = np.zeros((len(zs), 3, 3))
+        D[:, 0, 0] = D[:, 1, 1] = r_in**2
+        D[:, 2, 2] = -1.0
+        Cs = np.linalg.inv(H @ D @ H.transpose(0, 2, 1))  # (Z, 3, 3) point conics of the inner circles
+        g = np.einsum("zij,nj->zni", Cs, x)
+        sd = f * (g * x[None]).sum(axis=2) / (2 * np.hypot(g[..., 0], g[..., 1]) + 1e-300)
+        cost += opt.sample_weight**2 * np.sum(2 * d**2 * (np.sqrt(1 + (sd / d) ** 2) - 1), axis=1)
+    k = int(np.argmin(cost))
+    z = zs[k]
+    curv = None
+    if 0 < k < len(zs) - 1:
+        c0, c1, c2 = cost[k - 1], cost[k], cost[k + 1]
+        den = c0 - 2 * c1 + c2
+        if den > 0:
+            dz = zs[1] - zs[0]
+            z = zs[k] + 0.5 * dz * (c0 - c2) / den
+            curv = den / dz**2
+    sigma = max(opt.pixel_sigma, 1e-9)
+    std = math.sqrt(2 * sigma**2 / curv) if curv else float("inf")
+    return float(np.clip(z, z_lo, z_hi)), std
+
+
+def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: LiftOptions | None = None) -> GlassEstimate:
+    """Size, pose and fill of one glass from its image evidence, the support plane and intrinsics.
+
+    Parameters
+    ----------
+    evidence : GlassEvidence
+        At least ``bottom_front``, ``top_left`` and ``top_right``; the more evidence the better.
+    camera : Camera
+    plane : Plane
+        The support plane in the camera frame (normal up).
+    options : LiftOptions, optional
+
+    Returns
+    -------
+    GlassEstimate
+        ``"ok"``, or `CAMERA_BELOW_PLANE` (the plane is not below the camera: behind it or
+        above it), `BASE_OFF_PLANE` (the base keypoint's ray misses the plane),
+        `TOO_FEW_KEYPOINTS`, `NOT_UPRIGHT`, `MODEL_MISMATCH` or `NO_CONVERGENCE`, with the reason.
+
+    Examples
+    --------
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> est = lift_glass(GlassEvidence(np.full((5, 2), np.nan)), cam, Plane([0.0, -1.0, 0.0], 0.2))
+    >>> est.status
+    'too_few_keypoints'
+    >>> lift_glass(GlassEvidence(np.zeros((5, 2))), cam, Plane([0.0, -1.0, 0.0], -0.2)).status
+    'camera_below_plane'
+    """
+    t0 = time.perf_counter()
+    opt = _check(camera, plane, evidence, options)
+    kp = evidence.keypoints
+    has = evidence.has_keypoint
+    if plane.offset <= 0:
+        return failure(R.CAMERA_BELOW_PLANE, f"the camera is {'on' if plane.offset == 0 else 'below'} the support plane "
+                       f"(offset {plane.offset:.3f} m): the plane is behind or above it, no glass can stand on it in view", kp)
+    if not (has[0] and has[2] and has[3]):
+        missing = [n for n, ok in zip(KEYPOINT_NAMES[:4], has[:4]) if not ok]
+        return failure(R.TOO_FEW_KEYPOINTS, f"missing keypoints {missing}: the base's front and both rim sides are needed", kp)
+    K = camera.K
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    kp_n = np.full((5, 2), np.nan)
+    kp_n[has] = camera.normalized(kp[has])[:, :2]
+    C = plane_frame(plane)
+    Cinv = np.linalg.inv(C)
+    Rp, tp = C[:3, :3], C[:3, 3]
+    hc = float(plane.offset)
+    foot = _ray_plane(np.append(kp_n[0], 1.0), plane)
+    if foot is None:
+        return failure(R.BASE_OFF_PLANE, "the base keypoint's ray does not meet the plane in front of the camera "
+                       "(it is above the horizon)", kp)
+    # Upright: base-to-rim in the image runs along the image of the plane's normal.
+    if has[1]:
+        a = camera.project(np.stack([foot, foot + 0.05 * plane.normal]))
+        d_axis, d_obs = a[1] - a[0], kp[1] - kp[0]
+        ang = math.acos(np.clip(d_axis @ d_obs / (np.linalg.norm(d_axis) * np.linalg.norm(d_obs) + 1e-12), -1, 1))
+        if ang > opt.max_axis_angle:
+            return failure(R.NOT_UPRIGHT, f"base-to-rim runs {math.degrees(ang):.0f} degrees off the plane's normal in the "
+                           "image: the glass is not standing upright on the plane (lying or tilted)", kp)
+    norm = lambda pts: camera.normalized(pts)[:, :2] if len(pts) else np.zeros((0, 2))  # noqa: E731
+    rim_n, base_n, side_n = norm(evidence.rim_points), norm(evidence.base_points), norm(evidence.side_points)
+    v0 = _initial(kp_n[:4], has, hc, C, Cinv, plane, opt)
+    if v0 is None:
+        return failure(R.NO_CONVERGENCE, "no height makes the rim keypoints a circle above the base", kp)
+    kw = has[:4].astype(float)
+    kp4 = np.where(np.isfinite(kp_n[:4]), kp_n[:4], 0.0)
+    lower = np.array([-np.inf, -np.inf, math.log(opt.radius_range[0]), math.log(opt.height_range[0]), opt.taper_range[0]])
+    upper = np.array([np.inf, np.inf, math.log(opt.radius_range[1]), math.log(opt.height_range[1]), opt.taper_range[1]])
+    G = _model_function()
+    homog = lambda pts: np.concatenate([pts, np.ones((len(pts), 1))], axis=1)  # noqa: E731
+    blocks = (homog(_thin(rim_n, MAX_RIM)), homog(_thin(base_n, MAX_BASE)), homog(_thin(side_n, MAX_SIDE)))
+
+    def run(prior):
+        q = np.concatenate([[hc, f], Rp.reshape(-1, order="F"), tp, kp4.reshape(-1, order="F"), kw, prior])
+        fun = lambda v: _fast_residuals(G, v, q, blocks, f, opt.sample_weight)  # noqa: E731
+        if opt.solver == "ipopt":
+            p = _parameters(hc, f, Rp, tp, kp4, kw, rim_n, base_n, side_n, prior, opt.sample_weight)
+            v, its, st = _solve_ipopt(v0, p, opt, lower, upper)
+            r, J = fun(v)
+            w = 1.0 / np.sqrt(1 + (r / opt.robust_scale_px) ** 2)
+            return v, r, J, w, its, st
+        return _solve_lm(fun, v0, opt, lower, upper)
+
+    v, r, J, w, its, st = run(np.array([0.0, 0.0]))
+    n_obs = int(kw.sum() * 2 + min(len(rim_n), MAX_RIM) + min(len(base_n), MAX_BASE) + min(len(side_n), MAX_SIDE))
+    used = np.abs(J).sum(axis=1) > 0
+    rms = float(np.sqrt(np.mean(r[used] ** 2))) if used.any() else float("nan")
+    sigma = max(opt.pixel_sigma, rms)
+    cov = _covariance(J, w, sigma)
+    std_taper = float(math.sqrt(max(cov[4, 4], 0.0)))
+    taper_status, taper_reason = R.FITTED, "fitted to the evidence"
+    diagnostics = {"solver": opt.solver, "solver_status": st, "iterations": its, "observations": n_obs}
+    if not std_taper <= opt.max_taper_std:
+        diagnostics["taper_unconstrained_deg"] = float(np.degrees(v[4]))
+        diagnostics["taper_unconstrained_std_deg"] = float(np.degrees(std_taper))
+        pw = sigma / opt.taper_prior_std
+        v, r, J, w, its2, st = run(np.array([opt.taper_prior, pw]))
+        its += its2
+        diagnostics["solver_status"] = st
+        cov = _covariance(J, w, sigma)
+        taper_status = R.PRIOR
+        taper_reason = (f"not identifiable from this evidence (std {np.degrees(std_taper):.1f} deg > "
+                        f"{np.degrees(opt.max_taper_std):.1f}): held near {np.degrees(opt.taper_prior):.1f} +- "
+                        f"{np.degrees(opt.taper_prior_std):.1f} deg")
+        rms = float(np.sqrt(np.mean(r[:-1][used[:-1]] ** 2))) if used.any() else rms
+    bx, by, r1, h, th = float(v[0]), float(v[1]), math.exp(v[2]), math.exp(v[3]), float(v[4])
+    r0 = r1 - h * math.tan(th)
+    if not np.isfinite(rms) or rms > opt.max_rms_px:
+        return failure(R.MODEL_MISMATCH, f"the tapered cylinder leaves {rms:.1f} px RMS of reprojection error "
+                       f"(> {opt.max_rms_px:g}): not an upright tumbler-like glass (stemmed, lying, or wrong keypoints)", kp)
+    if np.linalg.norm([bx, by]) <= r1 * 1.05:
+        return failure(R.MODEL_MISMATCH, "the fitted glass would stand around the camera's foot", kp)
+    try:
+        container = frustum("unknown-glass", bottom_outer_radius=r0, top_outer_radius=r1, height=h, wall=opt.wall, bottom=opt.bottom)
+    except GeometryError as err:
+        return failure(R.MODEL_MISMATCH, f"the fitted glass is not a glass with the assumed wall and bottom: {err}", kp)
+    std = {"x": math.sqrt(max(cov[0, 0], 0)), "y": math.sqrt(max(cov[1, 1], 0)), "radius": r1 * math.sqrt(max(cov[2, 2], 0)),
+           "height": h * math.sqrt(max(cov[3, 3], 0)), "taper": math.sqrt(max(cov[4, 4], 0))}
+    dcov = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    corr = cov / np.outer(dcov, dcov)
+    diagnostics["correlation"] = {"taper_height": float(corr[4, 3]), "taper_radius": float(corr[4, 2]),
+                                  "taper_y": float(corr[4, 1]), "radius_height": float(corr[2, 3])}
+    qs = {"radius": R.FITTED, "height": R.FITTED, "taper": taper_status, "pose": R.FITTED,
+          "wall": R.ASSUMED, "bottom": R.ASSUMED}
+    qr = {"taper": taper_reason, "wall": f"not visible: {opt.wall * 1e3:g} mm assumed (LiftOptions.wall)",
+          "bottom": f"not visible: {opt.bottom * 1e3:g} mm assumed (LiftOptions.bottom)"}
+    for name, scale in (("radius", r1), ("height", h)):
+        if std[name] > 0.05 * scale:
+            qs[name] = R.WEAK
+            qr[name] = f"std {std[name] * 1e3:.1f} mm is over 5 % of it"
+    T = glass_pose(plane, bx, by)
+    model_kp = np.full((5, 2), np.nan)
+    # Liquid.
+    z_c, std_z = None, float("inf")
+    liquid_n = norm(evidence.liquid_points)
+    if has[4] or len(liquid_n):
+        z_c, std_z = _liquid(kp_n[4] if has[4] else None, liquid_n, (bx, by, r1, h, th), Rp, tp, hc, f, opt)
+    hmax = container.max_height()
+    if z_c is None:
+        liquid_h = volume = fill = None
+        qs["liquid"] = R.NOT_SEEN
+        qr["liquid"] = "no fluid keypoint and no liquid line in the evidence"
+    else:
+        liquid_h = float(np.clip(z_c - opt.bottom - opt.meniscus, 0.0, hmax))
+        if z_c - opt.bottom < opt.meniscus:  # a line at the inner bottom: empty, no meniscus to subtract
+            liquid_h = 0.0
+        volume = container.volume(liquid_h)
+        fill = liquid_h / hmax
+        qs["liquid"] = R.FITTED if std_z < 0.05 * hmax else R.WEAK
+        qr["liquid"] = f"contact height std {std_z * 1e3:.1f} mm; bottom {opt.bottom * 1e3:g} mm and meniscus {opt.meniscus * 1e3:g} mm assumed"
+    std["contact_height"] = std_z
+    model_kp = spill_keypoints(camera, T, r0, r1, h, z_c if z_c is not None else h / 2, opt.wall)
+    if z_c is None:
+        model_kp[4] = np.nan
+    conf = math.exp(-rms / (2 * opt.robust_scale_px)) * (0.8 if taper_status == R.PRIOR else 1.0) * float(evidence.score)
+    if qs["liquid"] == R.WEAK:
+        conf *= 0.7
+    diagnostics["lift_ms"] = (time.perf_counter() - t0) * 1e3
+    return GlassEstimate(status=R.OK, reason="", confidence=float(np.clip(conf, 0, 1)), radius=r1, bottom_radius=r0, height=h,
+                         taper=th, wall=opt.wall, bottom=opt.bottom, contact_height=z_c, liquid_height=liquid_h,
+                         fill_fraction=fill, volume=volume, capacity=container.capacity(), camera_from_container=T,
+                         keypoints=model_kp, observed_keypoints=kp.copy(), std=std, quantity_status=qs, quantity_reason=qr,
+                         rms_px=rms, diagnostics=diagnostics)
+
+
+def with_options(options: LiftOptions | None = None, **changes) -> LiftOptions:
+    """``options`` (default `LiftOptions()`) with some fields changed, validated.
+
+    Examples
+    --------
+    >>> with_options(wall=3e-3).wall
+    0.003
+    """
+    return replace(options or LiftOptions(), **changes)

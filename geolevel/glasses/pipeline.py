@@ -1,0 +1,95 @@
+"""The glasses chain for one image: keypoints in each glass's box, then lifting on the plane.
+
+Examples
+--------
+>>> import numpy as np
+>>> from geolevel import Camera
+>>> from geolevel.pose import Plane
+>>> cam = Camera.from_intrinsics(300, 300, 79.5, 59.5, 160, 120)
+>>> est = estimate_glass(np.full((120, 160, 3), 90, np.uint8), cam, Plane([0, -1, 0], 0.2), [40, 20, 60, 80])
+>>> est.status
+'no_glass'
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..camera import Camera
+from ..errors import DTypeError
+from ..pose.plane import Plane
+from . import result as R
+from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
+from .lifting import LiftOptions, lift_glass
+from .result import GlassEstimate, failure
+
+
+def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEstimate) -> GlassEstimate:
+    """The estimate with its liquid height from `geolevel.estimate.estimate_level` on the lifted glass.
+
+    Kept unchanged (``diagnostics["level_source"] == "keypoints"``) when that estimator has no
+    level to give; its status and reason are in ``diagnostics["contact_line"]``.
+    """
+    from dataclasses import replace
+
+    from ..estimate import estimate_level
+
+    t0 = time.perf_counter()
+    container = est.to_container()
+    lv = estimate_level(image, camera, container, est.camera_from_container, up_in_camera=plane.normal)
+    diag = dict(est.diagnostics)
+    diag["contact_line"] = {"status": lv.status, "reason": lv.reason, "confidence": lv.confidence}
+    diag["refine_ms"] = (time.perf_counter() - t0) * 1e3
+    if not lv.ok:
+        diag["level_source"] = "keypoints"
+        return replace(est, diagnostics=diag)
+    diag["level_source"] = "contact_line"
+    diag["keypoint_liquid_height"] = est.liquid_height
+    qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
+    qs["liquid"] = R.FITTED
+    qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:g} mm assumed"
+    return replace(est, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, quantity_status=qs,
+                   quantity_reason=qr, diagnostics=diag)
+
+
+def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=None, keypoint_options: KeypointOptions | None = None,
+                   lift_options: LiftOptions | None = None, refine_level: bool = True) -> GlassEstimate:
+    """Size, pose and fill of the glass in ``bbox`` (``[x, y, w, h]``, pixels).
+
+    Parameters
+    ----------
+    image : (H, W, 3) array
+    camera : Camera
+    plane : Plane
+        Support plane in the camera frame.
+    bbox : (4,) array
+    keypoint_model : object with ``predict(image, bbox) -> GlassEvidence``, optional
+        E.g. `geolevel.glasses.onnx_keypoints.OnnxKeypointModel`; default: `detect_keypoints`.
+    keypoint_options, lift_options : optional
+    refine_level : bool
+        Re-estimate the liquid height with the contact-line estimator
+        (`geolevel.estimate.estimate_level`) on the lifted glass as a `Container` (default True);
+        its result replaces the keypoint-based height when it is ok, and
+        ``diagnostics["level_source"]`` says which was kept.
+
+    Returns
+    -------
+    GlassEstimate
+        Also `NO_GLASS` (no glass-like outline in the box) and `STEMMED`; the timings
+        (``keypoints_ms``, ``lift_ms``) are in ``diagnostics``.
+    """
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    t0 = time.perf_counter()
+    ev = keypoint_model.predict(image, bbox) if keypoint_model is not None else detect_keypoints(image, bbox, keypoint_options)
+    t1 = time.perf_counter()
+    if is_stemmed(ev):
+        return failure(R.STEMMED, "the side lines converge into a stem: a stemmed glass is not a tapered cylinder")
+    if not ev.has_keypoint[[0, 2, 3]].all():
+        return failure(R.NO_GLASS, "no glass-like outline (two straight sides and a rim) in the region", ev.keypoints)
+    est = lift_glass(ev, camera, plane, lift_options)
+    if est.ok and refine_level:
+        est = refine_with_contact_line(image, camera, plane, est)
+    est.diagnostics["keypoints_ms"] = (t1 - t0) * 1e3
+    est.diagnostics["bbox"] = [float(v) for v in ev.bbox] if ev.bbox is not None else [float(v) for v in bbox]
+    return est

@@ -1,0 +1,154 @@
+"""What the glasses estimator returns: a `GlassEstimate` per glass, with statuses and reasons."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..validate import as_scalar
+
+#: Statuses of a whole estimate: "ok", or why there is none.
+OK = "ok"
+NO_GLASS = "no_glass"
+TOO_FEW_KEYPOINTS = "too_few_keypoints"
+CAMERA_BELOW_PLANE = "camera_below_plane"
+BASE_OFF_PLANE = "base_off_plane"
+NOT_UPRIGHT = "not_upright"
+STEMMED = "stemmed"
+MODEL_MISMATCH = "model_mismatch"
+NO_CONVERGENCE = "no_convergence"
+
+#: Statuses of one quantity of an ok estimate.
+FITTED = "fitted"            # determined by the evidence
+PRIOR = "prior"              # not identifiable from the evidence: held near a stated prior
+ASSUMED = "assumed"          # not observable at all: an option's value (wall, bottom)
+NOT_SEEN = "not_seen"        # no evidence of it in the image (the liquid line)
+WEAK = "weak"                # fitted, but its standard deviation is large
+
+
+@dataclass(frozen=True)
+class GlassEstimate:
+    """Size, pose and fill of one glass (metres, radians, m^3, camera frame).
+
+    Attributes
+    ----------
+    status, reason : str
+        ``"ok"`` or why there is no estimate (`NO_GLASS`, `TOO_FEW_KEYPOINTS`,
+        `CAMERA_BELOW_PLANE`, `BASE_OFF_PLANE`, `NOT_UPRIGHT`, `STEMMED`, `MODEL_MISMATCH`,
+        `NO_CONVERGENCE`), and a sentence.
+    confidence : float
+        In [0, 1]; 0 when not ok.
+    radius, bottom_radius, height : float or None
+        Outer rim radius, outer radius at the base, outer height (m).
+    taper : float or None
+        Wall angle to the axis (rad), positive when the glass widens upward.
+    wall, bottom : float
+        Wall and bottom thickness (m) assumed (images show the outer surface only).
+    contact_height : float or None
+        Height (m) of the visible liquid line above the outer bottom.
+    liquid_height : float or None
+        Flat liquid height (m) above the inner bottom (`geolevel.conventions`).
+    fill_fraction : float or None
+        ``liquid_height / max_height``, metric.
+    volume, capacity : float or None
+        Liquid volume and brimful volume (m^3).
+    camera_from_container : (4, 4) float64 array or None
+        Container frame (origin outer bottom centre, +z the axis = the plane's normal).
+    keypoints : (5, 2) float64 array
+        The fitted model's five keypoints in the image (pixels), `KEYPOINT_NAMES` order.
+    observed_keypoints : (5, 2) float64 array
+        The keypoints the fit was given (NaN rows missing).
+    std : dict of str to float
+        One-sigma uncertainties from the fit's Jacobian (``radius``, ``height``, ``taper``,
+        ``x``, ``y`` in m/rad; ``contact_height``).
+    quantity_status : dict of str to str
+        Per quantity: `FITTED`, `WEAK`, `PRIOR`, `ASSUMED` or `NOT_SEEN`, with
+        ``quantity_reason`` saying why.
+    rms_px : float
+        RMS reprojection error of the evidence (px).
+    diagnostics : dict
+        Solver status, iterations, correlations between parameters.
+    """
+
+    status: str
+    reason: str = ""
+    confidence: float = 0.0
+    radius: float | None = None
+    bottom_radius: float | None = None
+    height: float | None = None
+    taper: float | None = None
+    wall: float = 0.0
+    bottom: float = 0.0
+    contact_height: float | None = None
+    liquid_height: float | None = None
+    fill_fraction: float | None = None
+    volume: float | None = None
+    capacity: float | None = None
+    camera_from_container: np.ndarray | None = None
+    keypoints: np.ndarray = field(default_factory=lambda: np.full((5, 2), np.nan))
+    observed_keypoints: np.ndarray = field(default_factory=lambda: np.full((5, 2), np.nan))
+    std: dict = field(default_factory=dict)
+    quantity_status: dict = field(default_factory=dict)
+    quantity_reason: dict = field(default_factory=dict)
+    rms_px: float = float("nan")
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+    def to_container(self, name: str = "unknown-glass"):
+        """The glass as a frustum `Container` (with the assumed wall and bottom), or None if not ok.
+
+        The contact-line estimator (`geolevel.estimate.estimate_level`) can refine its level::
+
+            estimate_level(image, camera, est.to_container(), est.camera_from_container)
+        """
+        if not self.ok:
+            return None
+        from ..container import frustum
+
+        return frustum(name, bottom_outer_radius=self.bottom_radius, top_outer_radius=self.radius, height=self.height,
+                       wall=self.wall, bottom=self.bottom,
+                       extra={"material": "glass", "source": "geolevel.glasses (estimated)", "taper_deg": float(np.degrees(self.taper))})
+
+    @property
+    def max_height(self) -> float | None:
+        """Highest liquid height (m) above the inner bottom: the brim."""
+        return None if not self.ok else self.height - self.bottom
+
+    @property
+    def pour_target(self) -> np.ndarray | None:
+        """``(3,)`` the rim centre in the camera frame (m): where to pour; None if not ok."""
+        if not self.ok:
+            return None
+        return (self.camera_from_container @ np.array([0.0, 0.0, self.height, 1.0]))[:3]
+
+    def free_volume(self, target_fraction: float = 0.75) -> float | None:
+        """Volume (m^3) to add to reach ``target_fraction`` of the brim height; 0 if already above.
+
+        None when not ok or when the liquid was not seen. The target is a fraction of the
+        height (SPILL fills to 75 %), so of a tapered glass's brimful volume it is more than 75 %.
+        """
+        t = as_scalar("target_fraction", target_fraction, nonnegative=True)
+        if t > 1:
+            from ..errors import InputError
+
+            raise InputError(f"`target_fraction` must be in [0, 1], got {t}")
+        if not self.ok or self.volume is None:
+            return None
+        c = self.to_container()
+        return max(0.0, c.volume(t * c.max_height()) - self.volume)
+
+
+def failure(status: str, reason: str, observed=None) -> GlassEstimate:
+    """A `GlassEstimate` with no values: the status and the reason.
+
+    Examples
+    --------
+    >>> failure(NO_GLASS, "nothing glass-like in the region").ok
+    False
+    """
+    kp = np.full((5, 2), np.nan) if observed is None else np.asarray(observed, dtype=np.float64)
+    return GlassEstimate(status=status, reason=reason, observed_keypoints=kp)

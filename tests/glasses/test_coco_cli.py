@@ -1,0 +1,95 @@
+"""COCO reader, keypoint detection on a drawn glass, the glasses command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from geolevel import Camera
+from geolevel.camera import save_camera
+from geolevel.cli import glasses_cmds
+from geolevel.dataset.files import write_rgb
+from geolevel.errors import DatasetError, MissingFileError
+from geolevel.glasses import detect_keypoints, estimate_glass, read_glasses_in_the_wild, score_keypoints
+from geolevel.glasses.lifting import glass_keypoints, glass_pose
+from geolevel.glasses.model import outline_points
+from geolevel.pose import Plane
+
+CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+TABLE = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.3)
+
+
+def _coco(tmp_path, names, kps):
+    (tmp_path / "val" / "images").mkdir(parents=True)
+    data = {"images": [{"id": 1, "file_name": "x.png"}], "categories": [{"id": 4, "name": "glass", "keypoints": names}],
+            "annotations": [{"id": 9, "image_id": 1, "category_id": 4, "keypoints": kps}]}
+    (tmp_path / "val" / "images" / "annotations.json").write_text(json.dumps(data))
+
+
+def test_coco_maps_by_name(tmp_path):
+    names = ["fluid_level", "top_right", "top_left", "top_front", "bottom_front"]
+    _coco(tmp_path, names, [5, 5, 2, 4, 4, 2, 3, 3, 2, 2, 2, 1, 1, 1, 2])
+    g = read_glasses_in_the_wild(tmp_path, "val")
+    assert len(g) == 1
+    assert g[0].keypoints.tolist() == [[1, 1], [2, 2], [3, 3], [4, 4], [5, 5]]
+    s = score_keypoints([g[0].keypoints + [0, 2.0]], [g[0].keypoints])
+    assert s["median_px"] == 2.0 and s["count"] == 5
+
+
+def test_coco_errors(tmp_path):
+    with pytest.raises(MissingFileError, match="annotations.json"):
+        read_glasses_in_the_wild(tmp_path, "val")
+    _coco(tmp_path, ["a", "b"], [0] * 6)
+    with pytest.raises(DatasetError, match="lacks keypoints"):
+        read_glasses_in_the_wild(tmp_path, "val")
+
+
+def _drawn_glass():
+    """A transparent glass drawn as its outline strokes (rim, sides, base) on a dark table: its keypoints are known."""
+    import cv2
+
+    T = glass_pose(TABLE, 0.01, 0.42)
+    r0, r1, h = 0.03, 0.04, 0.11
+    rim, base, sides = outline_points(CAM, T, r0, r1, h, n=256)
+    img = np.full((480, 640, 3), 30, np.uint8)
+    hull = cv2.convexHull(np.concatenate([rim, base, sides]).astype(np.float32))
+    m = len(sides) // 2
+    for curve, closed in ((rim, True), (base, False), (sides[:m], False), (sides[m:], False)):
+        cv2.polylines(img, [np.round(curve * 16).astype(np.int32)], closed, (220, 220, 220), 2, cv2.LINE_AA, shift=4)
+    x, y = hull.reshape(-1, 2).min(axis=0)
+    X, Y = hull.reshape(-1, 2).max(axis=0)
+    return img, [float(x), float(y), float(X - x + 1), float(Y - y + 1)], glass_keypoints(CAM, T, r0, r1, h, 0.05)
+
+
+def test_detect_keypoints_on_a_drawn_glass():
+    img, box, kp = _drawn_glass()
+    ev = detect_keypoints(img, box)
+    assert np.isfinite(ev.keypoints[:4]).all()
+    err = np.linalg.norm(ev.keypoints[:4] - kp[:4], axis=1)
+    assert np.median(err) < 4.0, err
+
+
+def test_no_glass_and_the_command(tmp_path):
+    blank = np.full((480, 640, 3), 90, np.uint8)
+    assert estimate_glass(blank, CAM, TABLE, [200, 100, 120, 200]).status == "no_glass"
+    img, box, _ = _drawn_glass()
+    write_rgb(tmp_path / "img.png", img)
+    save_camera(tmp_path / "cam.json", CAM)
+    (tmp_path / "plane.json").write_text(json.dumps({"normal": TABLE.normal.tolist(), "offset_mm": 300.0}))
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="command")
+    glasses_cmds.register(sub)
+    args = p.parse_args(["glasses", str(tmp_path / "img.png"), "--camera", str(tmp_path / "cam.json"), "--plane",
+                         str(tmp_path / "plane.json"), "--box", *map(str, box), "--json", str(tmp_path / "out.json"),
+                         "--overlay", str(tmp_path / "ov.png")])
+    assert args.func(args) == 0
+    out = json.loads((tmp_path / "out.json").read_text())["glasses"][0]
+    assert set(out) >= {"status", "confidence", "radius_mm", "height_mm", "taper_deg", "liquid_h_mm", "fill_fraction", "volume_ml",
+                        "camera_from_container", "keypoints", "bbox"}
+    assert out["status"] == "ok", out["reason"]
+    assert out["radius_mm"] == pytest.approx(40.0, rel=0.05)
+    assert len(out["camera_from_container"]) == 16
+    assert (tmp_path / "ov.png").is_file()
