@@ -7,8 +7,9 @@ PIP = $(PYTHON) -m pip install --disable-pip-version-check -q
 install:
 	$(PIP) -e .
 
+# depth (open3d) so that both plane-fit backends are tested; .ci/run installs its system libraries.
 install-test:
-	$(PIP) -e '.[test,render]'
+	$(PIP) -e '.[test,render,depth]'
 
 # The main job on the bundled data: every container's level and volume in data/fixtures.
 demo: install

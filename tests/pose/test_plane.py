@@ -75,3 +75,113 @@ def test_plane_from_extrinsics_matches_depth_on_fixtures():
     fit = fit_plane_from_depth(frame.depth, frame.camera, rng=0)
     assert fit.ok
     assert np.degrees(fit.plane.angle_to(gt)) < 0.5 and abs(fit.plane.offset - gt.offset) < 2e-3
+
+
+# ---- backends ---------------------------------------------------------------------------------
+
+#: Both backends end with the same least-squares refit on re-selected inliers; with the same
+#: inliers the planes are equal to rounding, so 1e-9 rad / 1e-9 m leaves room only for that.
+BACKENDS_AGREE_RAD = 1e-9
+BACKENDS_AGREE_M = 1e-9
+
+
+def _noisy_scene(seed):
+    """The table with 1 mm noise, a wall filling the top third, 10 % of pixels random outliers."""
+    rng = np.random.default_rng(seed)
+    depth, gt = _table_depth()
+    depth = depth + rng.normal(0, 1e-3, depth.shape)
+    depth[:40] = 1.2  # a wall facing the camera: a plane, but not upward
+    out = rng.random(depth.shape) < 0.1
+    depth[out] = rng.uniform(0.2, 2.0, int(out.sum()))
+    depth[rng.random(depth.shape) < 0.05] = 0.0  # no reading
+    return depth, gt
+
+
+def test_numpy_backend_is_the_fit_it_always_was():
+    # Pinned from the numpy RANSAC as it was before backends existed (bit-identical on 48 scenes).
+    depth, _ = _noisy_scene(0)
+    fit = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="numpy"), rng=0)
+    assert fit.backend == "numpy" and fit.ok
+    np.testing.assert_allclose(fit.plane.normal, [4.2694910893887155e-05, -0.8775306329555452, -0.47952057974792367], rtol=0, atol=1e-12)
+    assert abs(fit.plane.offset - 0.4000714439965818) < 1e-12 and abs(fit.inlier_fraction - 0.6149841061054477) < 1e-12
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_backends_agree_on_the_same_depth(seed):
+    pytest.importorskip("open3d", exc_type=ImportError)
+    depth, gt = _noisy_scene(seed)
+    a = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="numpy"), rng=seed)
+    b = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="open3d"), rng=seed)
+    assert (a.backend, b.backend) == ("numpy", "open3d") and a.ok and b.ok
+    assert np.degrees(a.plane.angle_to(gt)) < 0.5 and abs(a.plane.offset - gt.offset) < 2e-3
+    assert a.plane.angle_to(b.plane) < BACKENDS_AGREE_RAD
+    assert abs(a.plane.offset - b.plane.offset) < BACKENDS_AGREE_M
+    assert a.inlier_fraction == b.inlier_fraction
+    # Same seed, same result: Open3D is seeded from the generator and runs on one thread (its
+    # parallel early stop depends on thread timing: 2 results in 15 runs of seed 0 before).
+    for _ in range(5):
+        c = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="open3d"), rng=seed)
+        assert np.array_equal(c.plane.normal, b.plane.normal) and c.plane.offset == b.plane.offset
+
+
+def test_open3d_backend_rejects_the_wall_and_reports_no_plane():
+    pytest.importorskip("open3d", exc_type=ImportError)
+    # Only the wall: Open3D finds it, it is not upward, and what is left has no support.
+    fit = fit_plane_from_depth(np.full((120, 160), 1.0), CAM, options=PlaneOptions(backend="open3d"), rng=0)
+    assert not fit.ok and fit.status == "no_plane" and fit.backend == "open3d"
+    assert fit_plane_ransac(np.zeros((2, 3)), PlaneOptions(backend="open3d")).status == "no_plane"
+
+
+def test_auto_backend_takes_open3d_when_it_imports(monkeypatch):
+    import sys
+
+    depth, _ = _table_depth()
+    monkeypatch.setitem(sys.modules, "open3d", None)  # an import of open3d now fails
+    assert fit_plane_from_depth(depth, CAM, rng=0).backend == "numpy"
+    monkeypatch.undo()
+    try:
+        import open3d  # noqa: F401
+    except ImportError:
+        return
+    assert fit_plane_from_depth(depth, CAM, rng=0).backend == "open3d"
+
+
+def test_open3d_backend_without_open3d_names_the_extra(monkeypatch):
+    import sys
+
+    from geolevel.errors import OptionalDependencyError
+
+    monkeypatch.setitem(sys.modules, "open3d", None)
+    depth, _ = _table_depth()
+    with pytest.raises(OptionalDependencyError, match=r"geolevel\[depth\]"):
+        fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="open3d"))
+    with pytest.raises(ImportError, match="open3d"):
+        fit_plane_ransac(np.zeros((5, 3)), PlaneOptions(backend="open3d"))
+
+
+def test_bad_options_name_the_parameter():
+    from geolevel.errors import DTypeError, InputError
+
+    with pytest.raises(InputError, match="`backend` must be one of"):
+        PlaneOptions(backend="pcl")
+    with pytest.raises(InputError, match="`threshold` must be > 0"):
+        PlaneOptions(threshold=0.0)
+    with pytest.raises(DTypeError, match="`max_trials` must be an integer"):
+        PlaneOptions(max_trials=2.5)
+    with pytest.raises(InputError, match="`min_inliers`"):
+        PlaneOptions(min_inliers=1.5)
+    with pytest.raises(InputError, match="`max_tilt`"):
+        PlaneOptions(max_tilt=4.0)
+
+
+def test_open3d_backend_skips_a_bigger_wall():
+    pytest.importorskip("open3d", exc_type=ImportError)
+    # The wall (2/3 of the pixels) is Open3D's first plane; it is not upward, so it is removed.
+    depth = np.full((120, 160), 1.0)
+    table, gt = _table_depth()
+    depth[80:] = table[80:]
+    a = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="open3d"), rng=0)
+    b = fit_plane_from_depth(depth, CAM, options=PlaneOptions(backend="numpy"), rng=0)
+    # Wall pixels next to the table lie within the threshold of it: both refits include them.
+    assert a.ok and np.degrees(a.plane.angle_to(gt)) < 0.1 and abs(a.plane.offset - gt.offset) < 1e-3
+    assert a.plane.angle_to(b.plane) < BACKENDS_AGREE_RAD and abs(a.plane.offset - b.plane.offset) < BACKENDS_AGREE_M
