@@ -43,6 +43,7 @@ def main(argv=None) -> int:
     p.add_argument("dataset")
     p.add_argument("--split", default="test")
     p.add_argument("--tcld", help="a TCLD prediction file for this dataset and split")
+    p.add_argument("--spill", help="a SPILL keypoint prediction file (geolevel.baselines.spill) for this dataset and split")
     args = p.parse_args(argv)
     ds = Dataset(args.dataset)
     rows = [("geolevel", evaluate(ds, args.split).metrics),
@@ -62,6 +63,15 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|---|---|")
     for name, m in rows:
         print(row(name, m))
+    if args.spill:
+        from geolevel.baselines.spill import read_spill_predictions, score_spill
+
+        sp = score_spill(ds, args.split, read_spill_predictions(args.spill, ds, args.split))
+        kp, h = sp["keypoint_px"]["all"], sp["height_abs_err_mm"]
+        print(f"\nSPILL keypoints on {sp['n']} upright round containers ({sp['missing']} without a prediction, "
+              f"{sp['not_applicable']} other containers): keypoint error median {kp.get('median', float('nan')):.2f} px; "
+              f"level from the fluid keypoint median {h.get('median', float('nan')):.2f} mm, MAPE {sp['mape']:.3f}; "
+              f"SPILL's pixel fill ratio off by {sp['fill_ratio_abs_err'].get('median', float('nan')):.3f} (median)")
     return 0
 
 
