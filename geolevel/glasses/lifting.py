@@ -206,31 +206,21 @@ def _sampson(M, pts, n):
     return ca.vertcat(*out)
 
 
-_FUNCTION = {}
+def _glass_terms(v, hc, f, Rp, tp, kp, kw):
+    """The symbolic core both CasADi functions share: keypoint residuals (px) and the rim, base and side conics.
 
-
-def _residual_function():
-    """CasADi ``F(v, p) -> (r, J)``: weighted residuals (px) and their Jacobian, built once."""
-    if "F" in _FUNCTION:
-        return _FUNCTION["F"]
+    ``v`` = (bx, by, log r1, log h, taper); the rest are the camera-from-plane rotation and
+    translation, the focal length, the observed keypoints and their weights.
+    """
     import casadi as ca
 
     ops = casadi_ops()
-    v = ca.SX.sym("v", 5)  # bx, by, log r1, log h, taper
     bx, by, r1, h, th = v[0], v[1], ca.exp(v[2]), ca.exp(v[3]), v[4]
     r0 = r1 - h * ca.tan(th)
-    hc, f = ca.SX.sym("hc"), ca.SX.sym("f")
-    Rp = ca.SX.sym("Rp", 3, 3)
-    tp = ca.SX.sym("tp", 3)
-    kp = ca.SX.sym("kp", 4, 2)
-    kw = ca.SX.sym("kw", 4)
-    rim, base, side = ca.SX.sym("rim", MAX_RIM, 2), ca.SX.sym("base", MAX_BASE, 2), ca.SX.sym("side", MAX_SIDE, 2)
-    rw, bw, sw = ca.SX.sym("rw", MAX_RIM), ca.SX.sym("bw", MAX_BASE), ca.SX.sym("sw", MAX_SIDE)
-    prior = ca.SX.sym("prior", 2)  # taper prior mean, weight (px per rad)
     c = ca.vertcat(-bx, -by, hc)
     P = keypoints_3d(c, r0, r1, h, h / 2, 0.0, ops)[:4, :]
-    res = []
     B = ca.vertcat(bx, by, 0)
+    res = []
     for i in range(4):
         q = Rp @ (P[i, :].T + B) + tp
         res += [kw[i] * f * (q[0] / q[2] - kp[i, 0]), kw[i] * f * (q[1] / q[2] - kp[i, 1])]
@@ -245,6 +235,28 @@ def _residual_function():
     a = r1 * Bc - r0 * Tc
     g = Cr @ a
     D = (a.T @ g) * Cr - g @ g.T
+    return res, Cr, Cb, D, th
+
+
+_FUNCTION = {}
+
+
+def _residual_function():
+    """CasADi ``F(v, p) -> (r, J)``: weighted residuals (px) and their Jacobian, built once."""
+    if "F" in _FUNCTION:
+        return _FUNCTION["F"]
+    import casadi as ca
+
+    v = ca.SX.sym("v", 5)  # bx, by, log r1, log h, taper
+    hc, f = ca.SX.sym("hc"), ca.SX.sym("f")
+    Rp = ca.SX.sym("Rp", 3, 3)
+    tp = ca.SX.sym("tp", 3)
+    kp = ca.SX.sym("kp", 4, 2)
+    kw = ca.SX.sym("kw", 4)
+    rim, base, side = ca.SX.sym("rim", MAX_RIM, 2), ca.SX.sym("base", MAX_BASE, 2), ca.SX.sym("side", MAX_SIDE, 2)
+    rw, bw, sw = ca.SX.sym("rw", MAX_RIM), ca.SX.sym("bw", MAX_BASE), ca.SX.sym("sw", MAX_SIDE)
+    prior = ca.SX.sym("prior", 2)  # taper prior mean, weight (px per rad)
+    res, Cr, Cb, D, th = _glass_terms(v, hc, f, Rp, tp, kp, kw)
     r = ca.vertcat(*res, rw * f * _sampson(Cr, rim, MAX_RIM), bw * f * _sampson(Cb, base, MAX_BASE),
                    sw * f * _sampson(D, side, MAX_SIDE), prior[1] * (th - prior[0]))
     p = ca.vertcat(hc, f, ca.reshape(Rp, 9, 1), tp, ca.reshape(kp, 8, 1), kw, ca.reshape(rim, -1, 1), rw,
@@ -266,10 +278,7 @@ def _model_function():
         return _FUNCTION["G"]
     import casadi as ca
 
-    ops = casadi_ops()
     v = ca.SX.sym("v", 5)
-    bx, by, r1, h, th = v[0], v[1], ca.exp(v[2]), ca.exp(v[3]), v[4]
-    r0 = r1 - h * ca.tan(th)
     q = ca.SX.sym("q", 2 + 9 + 3 + 8 + 4 + 2)
     hc, f = q[0], q[1]
     Rp = ca.reshape(q[2:11], 3, 3)
@@ -277,24 +286,7 @@ def _model_function():
     kp = ca.reshape(q[14:22], 4, 2)
     kw = q[22:26]
     prior = q[26:28]
-    c = ca.vertcat(-bx, -by, hc)
-    P = keypoints_3d(c, r0, r1, h, h / 2, 0.0, ops)[:4, :]
-    B = ca.vertcat(bx, by, 0)
-    res = []
-    for i in range(4):
-        x = Rp @ (P[i, :].T + B) + tp
-        res += [kw[i] * f * (x[0] / x[2] - kp[i, 0]), kw[i] * f * (x[1] / x[2] - kp[i, 1])]
-    Tc = Rp @ ca.vertcat(bx, by, h) + tp
-    Bc = Rp @ B + tp
-
-    def conic(centre, radius):
-        H = ca.horzcat(Rp[:, 0], Rp[:, 1], centre)
-        return _adj3(H @ ca.diag(ca.vertcat(radius**2, radius**2, -1)) @ H.T)
-
-    Cr, Cb = conic(Tc, r1), conic(Bc, r0)
-    a = r1 * Bc - r0 * Tc
-    g = Cr @ a
-    D = (a.T @ g) * Cr - g @ g.T
+    res, Cr, Cb, D, th = _glass_terms(v, hc, f, Rp, tp, kp, kw)
     # Conics are defined up to scale: normalise them so that float64 keeps their precision.
     Cr, Cb, D = Cr / ca.norm_fro(Cr), Cb / ca.norm_fro(Cb), D / ca.norm_fro(D)
     m = ca.vertcat(*res, ca.reshape(Cr, 9, 1), ca.reshape(Cb, 9, 1), ca.reshape(D, 9, 1), prior[1] * (th - prior[0]))
