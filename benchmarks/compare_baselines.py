@@ -13,23 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from geolevel.baselines.edge import strongest_edge_line
+from geolevel.baselines.edge import edge_lines
 from geolevel.baselines.tcld import read_predictions
 from geolevel.dataset import Dataset
-from geolevel.estimate.api import outlines_by_depth
 from geolevel.evaluation import evaluate, score_lines
 from geolevel.fitting import CubicBezierModel
-
-
-def edge_lines(ds, split, model_class=None):
-    lines = {}
-    for frame in ds.frames(split):
-        placements = [(i.container, i.camera_from_container) for i in frame.instances]
-        for inst, (occ, _) in zip(frame.instances, outlines_by_depth(frame.camera, placements)):
-            kw = {} if model_class is None else {"model_class": model_class}
-            line = strongest_edge_line(frame.rgb, frame.camera, inst.container, inst.camera_from_container, occ, **kw)
-            lines[(frame.scene, frame.im_id, inst.gt_idx)] = line if len(line) >= 4 else None
-    return lines
 
 
 def row(name, m):

@@ -64,3 +64,30 @@ def strongest_edge_line(image, camera, container, camera_from_container, occlude
     # Project the inliers onto the line: a straight contact line across the container.
     nrm, off = model.normal, model.offset
     return p - (p @ nrm - off)[:, None] * nrm[None, :]
+
+
+def edge_lines(dataset, split: str, model_class=LineModel) -> dict:
+    """`strongest_edge_line` for every instance of a split (ground-truth poses, nearer containers hiding farther ones).
+
+    Returns
+    -------
+    dict of (scene, im_id, gt_idx) to (N, 2) array or None
+        In the form `geolevel.evaluation.score_lines` scores; None where fewer than 4 points were found.
+
+    Examples
+    --------
+    >>> from geolevel.dataset import Dataset
+    >>> lines = edge_lines(Dataset("data/calibration/beaker-250ml"), "val")
+    >>> len(lines), sum(v is not None for v in lines.values())
+    (12, 12)
+    """
+    from ..estimate.api import outlines_by_depth
+
+    lines = {}
+    for frame in dataset.frames(split):
+        placements = [(i.container, i.camera_from_container) for i in frame.instances]
+        for inst, (occ, _) in zip(frame.instances, outlines_by_depth(frame.camera, placements)):
+            line = strongest_edge_line(frame.rgb, frame.camera, inst.container, inst.camera_from_container, occ,
+                                       model_class=model_class)
+            lines[(frame.scene, frame.im_id, inst.gt_idx)] = line if len(line) >= 4 else None
+    return lines
