@@ -48,3 +48,15 @@ DEPTH_SCALE_M_MAX = 0.01
 #: a cylinder's volume below a plane through a given axis point does not depend on the tilt
 #: (until the plane meets the bottom); a 10-degree frustum's changes by < 0.1 % at 2 degrees.
 FILL_MAX_TILT_RAD = 0.035
+
+#: Largest disagreement of a stored table with the geometry, as a fraction of the brimful volume:
+#: tables are written to 1e-6 mm and 1e-6 mL (~1e-8 of a 10 mL tube), while a dimension edited
+#: by 0.01 mm moves the volumes of any catalog container by more than 1e-5 of its capacity.
+VOLUME_TABLE_RTOL = 1e-6
+
+#: Flat-face tolerance, as a fraction of the voxel pitch: faces of the top (or bottom) plane of a
+#: mesh read from float32 STL in mm scatter by ~1e-8 m; 1e-3 of a 1 mm voxel accepts them.
+FLAT_TOL_FRACTION = 1e-3
+
+#: A face is horizontal when its unit normal's z is beyond this (cos 2.6 degrees).
+HORIZONTAL_NZ = 0.999

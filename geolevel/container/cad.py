@@ -36,7 +36,7 @@ import numpy as np
 
 from ..conventions import MM_PER_M
 from ..errors import GeometryError, InputError, MissingFileError
-from ..tolerances import MESH_WELD_M
+from ..tolerances import FLAT_TOL_FRACTION, HORIZONTAL_NZ, MESH_WELD_M
 from ..validate import as_scalar, choice
 from .model import Container
 from .spec import from_mesh
@@ -57,13 +57,6 @@ DEFAULT_VOXELS_ACROSS = 30
 
 #: Most voxels `derive_cavity` accepts: ~30 bytes each in memory, about 1 GB at this count.
 MAX_VOXELS = 30_000_000
-
-#: Flat-face tolerance, as a fraction of the voxel pitch: faces of the top (or bottom) plane of a
-#: mesh read from float32 STL in mm scatter by ~1e-8 m; 1e-3 of a 1 mm voxel accepts them.
-FLAT_TOL_FRACTION = 1e-3
-
-#: A face is horizontal when its unit normal's z is beyond this (cos 2.6 degrees).
-HORIZONTAL_NZ = 0.999
 
 #: Grid values closer to the level than this fraction of the pitch are moved off it, so that
 #: marching cubes never puts two vertices within trimesh's merge tolerance (1e-8) of each other.

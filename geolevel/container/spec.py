@@ -42,18 +42,13 @@ import numpy as np
 
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import GeometryError, InputError, MissingFileError
-from ..tolerances import RIGID_ATOL
+from ..tolerances import RIGID_ATOL, VOLUME_TABLE_RTOL
 from ..validate import as_scalar
 from .model import UPRIGHT, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid
 
 #: Catalog key of an entry's upright height-to-volume table.
 VOLUME_TABLE_KEY = "volume_table"
-
-#: Largest disagreement of a stored table with the geometry, as a fraction of the brimful volume:
-#: tables are written to 1e-6 mm and 1e-6 mL (~1e-8 of a 10 mL tube), while a dimension edited
-#: by 0.01 mm moves the volumes of any catalog container by more than 1e-5 of its capacity.
-VOLUME_TABLE_RTOL = 1e-6
 
 #: Rows of a stored table compared with the geometry (evenly spaced, first and last included):
 #: a mesh volume takes ~10 ms, and a stale table is wrong at nearly every row.
