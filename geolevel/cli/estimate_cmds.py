@@ -48,7 +48,7 @@ def cmd_estimate(args) -> int:
     from ..errors import InputError
     from ..estimate import estimate_levels
     from ..estimate.result import NO_POSE, failure
-    from .pose_args import parse_pose, resolve_poses, support_plane
+    from .pose_args import make_detector, parse_pose, resolve_poses, support_plane
 
     if len(args.container) != len(args.pose):
         raise InputError(f"give one --pose per --container: got {len(args.container)} containers and {len(args.pose)} poses")
@@ -59,7 +59,7 @@ def cmd_estimate(args) -> int:
     containers = [catalog.load(name) for name in args.container]
     specs = [parse_pose(p) for p in args.pose]
     plane = support_plane(args, image, camera)
-    resolved = resolve_poses(specs, containers, image, camera, plane, args.marker_dictionary)
+    resolved = resolve_poses(specs, containers, image, camera, plane, args.marker_dictionary, make_detector(args))
     up = np.asarray(args.up, dtype=float) if args.up else next((u for T, u, _ in resolved if T is not None and u is not None), None)
     posed = [k for k, (T, _, _) in enumerate(resolved) if T is not None]
     ests = [failure(NO_POSE, resolved[k][2]) for k in range(len(containers))]
@@ -192,6 +192,8 @@ def register(sub) -> None:
     s.add_argument("--board-marker-mm", type=float, help="its marker side, mm")
     s.add_argument("--board-dictionary", default="DICT_5X5_100", help="its ArUco dictionary (default DICT_5X5_100)")
     s.add_argument("--marker-dictionary", default="DICT_5X5_100", help="dictionary of the markers of marker: poses")
+    s.add_argument("--detector", help="ONNX YOLO model (v5/v8 outputs) whose boxes start `--pose fit` without a box (extra: onnx)")
+    s.add_argument("--detector-classes", nargs="+", metavar="NAME", help="its class names in order, named like the containers")
     s.add_argument("--json", help="write results here (default: stdout)")
     s.add_argument("--overlay", help="write the image with the contact lines drawn")
     s.set_defaults(func=cmd_estimate)

@@ -4,7 +4,9 @@
 
 - ``FILE.json``: a pose file (`geolevel.pose_file`);
 - ``fit:X,Y,W,H`` or ``fit:X,Y,W,H:lying``: refine the pose on the support plane from a box
-  (pixels) around the container, e.g. a detector's (needs ``--plane``);
+  (pixels) around the container (needs ``--plane``); ``fit`` or ``fit:lying`` alone takes the
+  box from ``--detector`` (an ONNX YOLO model, `geolevel.detect`): its best detection of the
+  class named like the container;
 - ``marker:ID:LENGTH_MM`` or ``marker:ID:LENGTH_MM:OFFSET.json``: an ArUco marker of that id
   and side fixed on the container or its rack; the offset file holds
   ``{"container_from_marker": [16 floats, row-major, mm]}`` (default: the marker at the
@@ -51,6 +53,8 @@ def parse_pose(text: str) -> PoseSpec:
     ...
     geolevel.errors.InputError: `--pose` 'fit:1,2,3': the box must be X,Y,W,H (4 numbers, pixels)
     """
+    if text in ("fit", "fit:standing", "fit:lying"):
+        return PoseSpec("fit", box=None, rest=text[4:] or "standing")
     if text.startswith("fit:"):
         parts = text[4:].split(":")
         try:
@@ -127,7 +131,36 @@ def support_plane(args, image, camera):
     return fit.plane
 
 
-def resolve_poses(specs, containers, image, camera, plane, dictionary: str):
+def _detected_boxes(detector, image, containers, indices, out) -> dict:
+    """Boxes of the best detection per container (class named like it), each detection used once."""
+    if detector is None:
+        raise InputError("`--pose fit` without a box takes it from a detector: give `--detector MODEL.onnx --detector-classes ...`")
+    dets = sorted(detector.detect(image), key=lambda d: -d.score)
+    used, boxes = set(), {}
+    for k, c in zip(indices, containers):
+        pick = next((j for j, d in enumerate(dets) if j not in used and d.class_name == c.name), None)
+        if pick is None:
+            seen = sorted({d.class_name for d in dets})
+            out[k] = (None, None, f"the detector found no {c.name!r} (it found {seen if seen else 'nothing'})")
+            boxes[k] = None
+            continue
+        used.add(pick)
+        boxes[k] = tuple(float(v) for v in dets[pick].box)
+    return boxes
+
+
+def make_detector(args):
+    """The `OnnxYoloDetector` of ``--detector``, or None."""
+    if not getattr(args, "detector", None):
+        return None
+    from ..detect import OnnxYoloDetector
+
+    if not args.detector_classes:
+        raise InputError("`--detector` needs `--detector-classes NAME ...`: the model's class names, in its order")
+    return OnnxYoloDetector(args.detector, list(args.detector_classes))
+
+
+def resolve_poses(specs, containers, image, camera, plane, dictionary: str, detector=None):
     """Per container ``(camera_from_container or None, up_in_camera or None, reason)`` for its spec."""
     from ..conventions import mm_to_m
     from ..pose.chain import poses_from_boxes
@@ -148,8 +181,13 @@ def resolve_poses(specs, containers, image, camera, plane, dictionary: str):
             m = marker_pose(image, camera, s.marker_id, mm_to_m(s.marker_mm), offset, dictionary)
             out[k] = (m.camera_from_container, None if plane is None else plane.normal, "" if m.camera_from_container is not None
                       else f"marker {s.marker_id}: {m.status}: {m.reason}")
+    need_box = [k for k in fit_idx if specs[k].box is None]
+    boxes = {k: specs[k].box for k in fit_idx}
+    if need_box:
+        boxes.update(_detected_boxes(detector, image, [containers[k] for k in need_box], need_box, out))
+        fit_idx = [k for k in fit_idx if boxes.get(k) is not None]
     if fit_idx:
-        fits = poses_from_boxes(image, camera, [containers[k] for k in fit_idx], plane, [specs[k].box for k in fit_idx],
+        fits = poses_from_boxes(image, camera, [containers[k] for k in fit_idx], plane, [boxes[k] for k in fit_idx],
                                 [specs[k].rest for k in fit_idx])
         for k, f in zip(fit_idx, fits):
             out[k] = (f.camera_from_container, plane.normal, "" if f.ok else f"pose refinement: {f.status}: {f.reason}")

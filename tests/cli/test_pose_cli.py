@@ -96,3 +96,49 @@ def test_eval_with_estimated_poses_reports_the_chain(tmp_path, capsys):
     assert pose["translation_err_mm"]["median"] < 3.0
     for r in data["instances"]:
         assert r["pose"]["status"] == "ok" or r["status"] == "no_pose"
+
+
+def _tiny_detector(path, frame, classes=("tumbler-cylinder", "beaker-250ml")):
+    """A tiny YOLOv8-layout ONNX graph that 'detects' the frame's container at its true box."""
+    import importlib.util
+
+    from geolevel.detect import Letterbox
+
+    spec = importlib.util.spec_from_file_location("tiny_onnx", Path(__file__).resolve().parents[1] / "detect" / "tiny_onnx.py")
+    tiny = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tiny)
+    x0, y0, w, h = Letterbox.fit((frame.camera.width, frame.camera.height), (64, 64)).to_input([frame.instances[0].info["bbox_obj"]])[0]
+    out = np.zeros((1, 4 + len(classes), 2), np.float32)
+    out[0, :4, 0] = [x0 + w / 2, y0 + h / 2, w, h]
+    out[0, 4 + classes.index("beaker-250ml") if "beaker-250ml" in classes else 4, 0] = 0.9
+    out[0, :4, 1] = [5, 5, 4, 4]
+    out[0, 4, 1] = 0.8
+    return tiny.build_model(path, out)
+
+
+def test_estimate_fit_with_boxes_from_a_detector(files, frame):
+    model = _tiny_detector(files / "det.onnx", frame)
+    args = ["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
+            "--pose", "fit", "--plane", str(files / "table.json"), "--detector", str(model),
+            "--detector-classes", "tumbler-cylinder", "beaker-250ml", "--json", str(files / "d.json")]
+    assert main(args) == 0
+    res = json.loads((files / "d.json").read_text())["results"][0]
+    assert res["status"] == "ok"
+    T = np.asarray(res["camera_from_container_mm"]).reshape(4, 4)
+    assert np.linalg.norm(T[:3, 3] - frame.instances[0].camera_from_container[:3, 3] * 1e3) < 5.0
+
+
+def test_estimate_fit_reports_a_class_the_detector_did_not_find(files, frame):
+    model = _tiny_detector(files / "det.onnx", frame, classes=("tumbler-cylinder", "falcon-15ml-tube"))
+    args = ["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
+            "--pose", "fit", "--plane", str(files / "table.json"), "--detector", str(model),
+            "--detector-classes", "tumbler-cylinder", "falcon-15ml-tube", "--json", str(files / "d.json")]
+    assert main(args) == 0
+    res = json.loads((files / "d.json").read_text())["results"][0]
+    assert res["status"] == "no_pose" and "the detector found no 'beaker-250ml'" in res["reason"]
+
+
+def test_estimate_fit_without_box_or_detector_is_refused(files, capsys):
+    assert main(["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
+                 "--pose", "fit", "--plane", str(files / "table.json")]) == 2
+    assert "takes it from a detector" in capsys.readouterr().err
