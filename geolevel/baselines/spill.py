@@ -51,6 +51,16 @@ def read_spill_predictions(path, dataset, split: str) -> dict:
     DatasetError
         Not a list of entries, a missing field, an unknown keypoint name, an instance that is not
         in the dataset split, an instance given twice: naming the entry.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> from pathlib import Path
+    >>> from geolevel.dataset import Dataset
+    >>> p = Path(tempfile.mkdtemp()) / "spill.json"
+    >>> _ = p.write_text(json.dumps([{"scene": "000001", "im_id": 0, "gt_idx": 0, "keypoints": {"top_front": [1, 2]}}]))
+    >>> read_spill_predictions(p, Dataset("data/calibration/beaker-250ml"), "val")[("000001", 0, 0)][1].tolist()
+    [1.0, 2.0]
     """
     raw = read_json(path, what="SPILL prediction file")
     if not isinstance(raw, list):
@@ -82,7 +92,22 @@ def read_spill_predictions(path, dataset, split: str) -> dict:
 
 
 def level_from_fluid_keypoint(camera, camera_from_container, container, xy, up_in_camera=None) -> float | None:
-    """Liquid height (m) where the fluid keypoint's ray enters the cavity; None when it misses the wall."""
+    """Liquid height (m) where the fluid keypoint's ray enters the cavity; None when it misses the wall.
+
+    Examples
+    --------
+    >>> from geolevel import Camera
+    >>> from geolevel.container import cylinder
+    >>> from geolevel.transforms import invert, look_at
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> T = invert(look_at([0, -0.4, 0.2], [0, 0, 0.05]))
+    >>> front = c.contact_curve(0.04, n=64).points_in_container
+    >>> p = front[np.argmin(front @ T[2, :3])]                  # the point nearest the camera
+    >>> xy = cam.project((T[:3, :3] @ p + T[:3, 3])[None])[0]
+    >>> round(level_from_fluid_keypoint(cam, T, c, xy) * 1e3, 3)
+    40.0
+    """
     from ..transforms import invert
 
     T = np.asarray(camera_from_container, dtype=np.float64)
@@ -113,6 +138,17 @@ def score_spill(dataset, split: str, predictions: dict) -> dict:
         pixel ratio against the true height fraction, median), ``height_abs_err_mm`` (median),
         ``mape`` (misses as 100 %), ``n``, ``missing``, ``not_applicable`` (instances that are not
         upright round containers, which SPILL's keypoints do not describe).
+
+    Examples
+    --------
+    >>> from geolevel.dataset import Dataset
+    >>> from geolevel.glasses.keypoints_gt import instance_keypoints
+    >>> ds = Dataset("data/calibration/beaker-250ml")
+    >>> f = next(iter(ds.frames("val", load_images=False)))
+    >>> pred = {(f.scene, f.im_id, 0): instance_keypoints(f.camera, f.instances[0]) + [2.0, 0.0]}
+    >>> s = score_spill(ds, "val", pred)
+    >>> s["n"], s["missing"], round(s["keypoint_px"]["all"]["median"], 3)
+    (12, 11, 2.0)
     """
     from ..glasses.keypoints_gt import instance_keypoints
     from ..metrics import keypoint_errors

@@ -530,6 +530,16 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     The level is searched within ``window_sigmas`` of where the entry puts the known volume
     (`expected_level`).
 
+    Examples
+    --------
+    >>> from geolevel import catalog
+    >>> from geolevel.calibrate import images_from_dataset
+    >>> from geolevel.dataset import Dataset
+    >>> item = images_from_dataset(Dataset("data/calibration/beaker-250ml"), "val", "beaker-250ml")[2]
+    >>> sample, why = observe(catalog.load("beaker-250ml"), item)
+    >>> round(sample.volume * 1e6), round(sample.level_z * 1e3, 1), why
+    (100, 29.2, '')
+
     Raises
     ------
     InputError
@@ -584,6 +594,17 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     ------
     InputError
         Fewer than two usable images (naming the rejected ones and why), contradicting volumes.
+
+    Examples
+    --------
+    >>> from geolevel.calibrate import images_from_dataset
+    >>> from geolevel.container import cylinder
+    >>> from geolevel.dataset import Dataset
+    >>> images = images_from_dataset(Dataset("data/calibration/beaker-250ml"), "val", "beaker-250ml")
+    >>> guess = cylinder("beaker-250ml", outer_radius=0.035, height=0.095, wall=0.0028, bottom=0.0045)
+    >>> cal = calibrate_fill(guess, sorted(images, key=lambda i: i.volume)[::5])
+    >>> cal.ok, cal.identifiable, round(cal.container.spec["bottom"], 1)
+    (True, {'bottom': True, 'wall': True, 'scale': False}, 1.4)
     """
     opt = options or FillCalibrationOptions()
     images = tuple(images)

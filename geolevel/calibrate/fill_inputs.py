@@ -95,6 +95,13 @@ def images_from_dataset(dataset, split: str, container_name: str, scenes=None) -
     ------
     DatasetError
         The container does not occur, or an instance has no ``volume_ml``.
+
+    Examples
+    --------
+    >>> from geolevel.dataset import Dataset
+    >>> items = images_from_dataset(Dataset("data/calibration/beaker-250ml"), "val", "beaker-250ml")
+    >>> len(items), items[0].name, round(items[0].volume * 1e6)
+    (12, 'val/000001/000000[0]', 30)
     """
     out = []
     for frame in dataset.frames(split):
