@@ -142,3 +142,17 @@ def test_estimate_fit_without_box_or_detector_is_refused(files, capsys):
     assert main(["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
                  "--pose", "fit", "--plane", str(files / "table.json")]) == 2
     assert "takes it from a detector" in capsys.readouterr().err
+
+
+def test_estimate_board_plane_without_a_board_says_so(files, frame, capsys):
+    assert main(["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
+                 "--pose", _box(frame), "--plane", "board", "--board", "7x5", "--board-square-mm", "30",
+                 "--board-marker-mm", "22"]) == 2
+    assert "`--plane board`: no support plane (no_board" in capsys.readouterr().err
+
+
+def test_estimate_box_off_the_table_is_no_pose_with_the_reason(files, capsys):
+    assert main(["estimate", str(files / "img.png"), "--camera", str(files / "cam.json"), "--container", "beaker-250ml",
+                 "--pose", "fit:300,-900,40,60", "--plane", str(files / "table.json"), "--json", str(files / "o.json")]) == 0
+    res = json.loads((files / "o.json").read_text())["results"][0]
+    assert res["status"] == "no_pose" and "pose refinement: no_start" in res["reason"]
