@@ -61,6 +61,9 @@ PRIOR_BOUND = 4.0
 #: Samples whose volume residual after the fit exceeds this many sigmas are named as outliers.
 OUTLIER_SIGMAS = 3.0
 
+#: Thinnest wall or bottom (m) a calibrated entry may have: thinner is no lab container.
+MIN_WALL = 0.2e-3
+
 _KINDS = ("cylinder", "frustum", "box")
 
 
@@ -345,12 +348,20 @@ def fit_fill(container: Container, samples, options: FillCalibrationOptions | No
 
     theta = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
     before = _volume_errors(container, dims, closed, theta, samples)
-    free, held = list(opt.parameters), []
+    free, held, pinned = list(opt.parameters), [], []
     while True:
-        fitted, ratio, status, success = _solve(container, dims, closed, samples, tuple(free), opt)
+        fitted, ratio, status, success, pinned = _solve(container, dims, closed, samples, tuple(free), opt)
         if not success:
             return FillCalibration(False, f"IPOPT did not converge ({status})", container, dict(theta),
                                    samples=samples, volume_error_before=before, volume_error_after=before, solver_status=status)
+        if pinned and held:
+            # A wall or bottom driven to its physical minimum: what was held takes the rest after all.
+            free, held = list(opt.parameters), []
+            fitted, ratio, status, success, pinned = _solve(container, dims, closed, samples, tuple(free), opt)
+            if not success:
+                return FillCalibration(False, f"IPOPT did not converge ({status})", container, dict(theta), samples=samples,
+                                       volume_error_before=before, volume_error_after=before, solver_status=status)
+            break
         worst = int(np.argmax(ratio))
         if ratio[worst] < opt.identifiable_ratio or len(free) == 1:
             break
@@ -378,6 +389,9 @@ def fit_fill(container: Container, samples, options: FillCalibrationOptions | No
         return FillCalibration(False, f"the fitted parameters give no valid container: {err}", container, fitted,
                                sigma, ident, samples, (), before, before, status)
     notes = []
+    if pinned:
+        notes.append(f"{' and '.join(pinned)} at the physical minimum ({MIN_WALL * MM_PER_M:g} mm): the images ask for a larger "
+                     f"cavity than the entry's outside allows, so the weakly determined parameters took the rest")
     sig = np.array([_volume_sigma(container, dims, closed, smp, opt) for smp in samples])
     outliers = [f"{smp.name} ({e / sg:+.1f} sigma)" for smp, e, sg in zip(samples, after, sig) if abs(e) > OUTLIER_SIGMAS * sg]
     if outliers:
@@ -403,11 +417,13 @@ def _solve(container, dims, closed, samples, free, opt):
                  for s in samples]
     r = ca.vertcat(*residuals, x)
     J = ca.Function("J", [x], [ca.jacobian(r, x)])
-    solver = ca.nlpsol("fill", "ipopt", {"x": x, "f": 0.5 * ca.dot(r, r)},
+    # The container must stay one: a wall and a bottom at least MIN_WALL thick (mm-scaled rows).
+    walls = ca.vertcat(sym["scale"] * dims["wall"] + sym["wall"], sym["scale"] * dims["bottom"] + sym["bottom"]) * MM_PER_M
+    solver = ca.nlpsol("fill", "ipopt", {"x": x, "f": 0.5 * ca.dot(r, r), "g": walls},
                        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
                         "ipopt.max_iter": 200})
     # Bounded at PRIOR_BOUND sigmas: beyond, the images contradict the entry rather than refine it.
-    sol = solver(x0=np.zeros(len(free)), lbx=-PRIOR_BOUND, ubx=PRIOR_BOUND)
+    sol = solver(x0=np.zeros(len(free)), lbx=-PRIOR_BOUND, ubx=PRIOR_BOUND, lbg=MIN_WALL * MM_PER_M, ubg=np.inf)
     stats = solver.stats()
     xs = np.asarray(sol["x"], dtype=np.float64).ravel()
     fitted = dict(theta)
@@ -415,7 +431,9 @@ def _solve(container, dims, closed, samples, free, opt):
         fitted[p] = float(theta[p] + xs[i] * opt.prior_sigma(p))
     Jx = np.asarray(J(xs), dtype=np.float64)
     ratio = np.sqrt(np.clip(np.diag(np.linalg.pinv(Jx.T @ Jx)), 0.0, None))
-    return fitted, ratio, str(stats["return_status"]), bool(stats["success"])
+    g = np.asarray(sol["g"], dtype=np.float64).ravel() / MM_PER_M
+    at_minimum = [name for name, v in zip(("wall", "bottom"), g) if v <= MIN_WALL * (1 + 1e-6)]
+    return fitted, ratio, str(stats["return_status"]), bool(stats["success"]), at_minimum
 
 
 def _volume_sigma(container, dims, closed, sample, opt) -> float:

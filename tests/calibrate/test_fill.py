@@ -241,3 +241,12 @@ def test_an_entry_with_a_volume_table_gets_it_redrawn():
     table = cal.container.spec["volume_table"]
     assert table["height_mm"][1] - table["height_mm"][0] == pytest.approx(5.0)
     assert table["volume_ml"][-1] == pytest.approx(cal.container.capacity() * 1e6, rel=1e-6)
+
+
+def test_a_cavity_the_entry_cannot_hold_keeps_a_physical_wall():
+    # The outside is 3.4 % small and only bottom and wall may move: the wall would have to be 0.1 mm.
+    true = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    entry = cylinder("b", outer_radius=0.0338, height=0.0931, wall=0.0013, bottom=0.0015)
+    cal = fit_fill(entry, samples_of(true, (0.02, 0.05, 0.08)), FillCalibrationOptions(parameters=("bottom", "wall")))
+    assert cal.ok and cal.container.spec["wall"] >= 0.2 - 1e-9
+    assert "physical minimum" in cal.reason
