@@ -2,7 +2,7 @@
 
 A model class has ``from_estimate(data)`` returning a fitted model, or a falsy `FitFailure`
 carrying a message, and a ``residuals(data)`` method giving one distance per row of ``data``.
-`ransac` fits any such class: lines, cubic Bezier curves, anything written to the protocol.
+`ransac` fits any such class: lines, ellipses, cubic Bezier curves, anything written to the protocol.
 
 Examples
 --------
@@ -196,6 +196,108 @@ def _refine_joint(ctrl, p, t, iterations):
         else:
             break
     return ctrl, t
+
+
+@dataclass(frozen=True)
+class EllipseModel:
+    """A 2D ellipse ``{p : [x y 1] C [x y 1]' = 0}``, any rotation, fitted by direct least squares.
+
+    ``from_estimate`` is Fitzgibbon's ellipse-specific fit in Halir and Flusser's numerically
+    stable form on centred, scaled points (5 points at least); ``residuals`` are Sampson
+    distances (the algebraic distance over its gradient's norm: the geometric distance to first
+    order, within a few per cent near the curve).
+
+    Attributes
+    ----------
+    conic : (3, 3) float64 array
+        Symmetric, scaled to unit Frobenius norm, negative inside.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    >>> pts = np.stack([50 + 30 * np.cos(t), 40 + 10 * np.sin(t)], axis=1)
+    >>> m = EllipseModel.from_estimate(pts)
+    >>> [round(float(v), 6) for v in m.center], [round(float(v), 6) for v in m.axes]
+    ([50.0, 40.0], [30.0, 10.0])
+    >>> round(float(m.residuals(np.array([[50.0, 50.5]]))[0]), 2)    # 0.5 px outside the lowest point
+    0.49
+    """
+
+    conic: np.ndarray
+
+    @classmethod
+    def from_estimate(cls, data):
+        p = np.asarray(data, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise InputError(f"`data` must be an (N, 2) array, got shape {p.shape}")
+        if len(p) < 5:
+            return FitFailure(f"an ellipse needs 5 points, got {len(p)}")
+        m = p.mean(axis=0)
+        s = float(np.sqrt(((p - m) ** 2).sum(axis=1).mean()))
+        if not s > 0:
+            return FitFailure("all points coincide")
+        x, y = ((p - m) / s).T
+        D1 = np.stack([x * x, x * y, y * y], axis=1)
+        D2 = np.stack([x, y, np.ones_like(x)], axis=1)
+        S1, S2, S3 = D1.T @ D1, D1.T @ D2, D2.T @ D2
+        try:
+            T = -np.linalg.solve(S3, S2.T)
+        except np.linalg.LinAlgError:
+            return FitFailure("degenerate point set (collinear)")
+        M = S1 + S2 @ T
+        M = np.array([M[2] / 2, -M[1], M[0] / 2])  # C1^-1 M with C1 = [[0, 0, 2], [0, -1, 0], [2, 0, 0]]
+        w, v = np.linalg.eig(M)
+        v = np.real(v)
+        cond = 4 * v[0] * v[2] - v[1] ** 2
+        ok = np.flatnonzero(cond > 0)
+        if len(ok) == 0:
+            return FitFailure("the points lie on no ellipse (a hyperbola or a line fits them)")
+        a1 = v[:, ok[np.argmin(np.abs(np.real(w[ok])))]]
+        a, b, c = a1
+        d, e, f = T @ a1
+        Cn = np.array([[a, b / 2, d / 2], [b / 2, c, e / 2], [d / 2, e / 2, f]])
+        H = np.array([[1 / s, 0, -m[0] / s], [0, 1 / s, -m[1] / s], [0, 0, 1]])  # pixels to normalized
+        C = H.T @ Cn @ H
+        C = C / np.linalg.norm(C)
+        if np.linalg.det(C[:2, :2]) <= 0:
+            return FitFailure("the fitted conic is not an ellipse")
+        centre = np.linalg.solve(C[:2, :2], -C[:2, 2])
+        if np.append(centre, 1.0) @ C @ np.append(centre, 1.0) > 0:
+            C = -C
+        if not np.all(np.isfinite(C)):
+            return FitFailure("degenerate point set")
+        return cls(C)
+
+    @property
+    def center(self) -> np.ndarray:
+        """``(2,)`` the ellipse's centre (px)."""
+        return np.linalg.solve(self.conic[:2, :2], -self.conic[:2, 2])
+
+    @property
+    def shape_matrix(self) -> np.ndarray:
+        """``(2, 2)`` S with the ellipse ``{c + S^(1/2) u : |u| = 1}``: its extent along a unit n is ``sqrt(n' S n)``."""
+        A = self.conic[:2, :2]
+        c = self.center
+        k = -(np.append(c, 1.0) @ self.conic @ np.append(c, 1.0))
+        return k * np.linalg.inv(A)
+
+    @property
+    def axes(self) -> np.ndarray:
+        """``(2,)`` semi-axes (px), larger first."""
+        return np.sqrt(np.maximum(np.linalg.eigvalsh(self.shape_matrix), 0.0))[::-1]
+
+    def points(self, t) -> np.ndarray:
+        """``(N, 2)`` points at parameters ``t`` (rad) of ``c + S^(1/2) [cos t, sin t]``."""
+        w, V = np.linalg.eigh(self.shape_matrix)
+        R = V * np.sqrt(np.maximum(w, 0.0))
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        return self.center + np.stack([np.cos(t), np.sin(t)], axis=1) @ R.T
+
+    def residuals(self, data) -> np.ndarray:
+        p = np.asarray(data, dtype=np.float64)
+        x = np.concatenate([p, np.ones((len(p), 1))], axis=1)
+        g = x @ self.conic
+        return np.abs((g * x).sum(axis=1)) / (2 * np.hypot(g[:, 0], g[:, 1]) + 1e-300)
 
 
 def ransac(data, model_class, *, min_samples: int, residual_threshold: float, max_trials: int = 100,

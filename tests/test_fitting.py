@@ -85,3 +85,53 @@ def test_ransac_is_deterministic_for_a_seed():
     a, _ = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.0, rng=7)
     b, _ = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.0, rng=7)
     assert np.array_equal(a.control_points, b.control_points)
+
+
+def _ellipse_points(n=40, noise=0.0, seed=0, c=(200.0, 150.0), a=60.0, b=18.0, phi=0.3):
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 2 * np.pi, n))
+    R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    return np.asarray(c) + np.stack([a * np.cos(t), b * np.sin(t)], axis=1) @ R.T + rng.normal(0, noise, (n, 2))
+
+
+def test_ellipse_recovers_a_rotated_ellipse():
+    from geolevel.fitting import EllipseModel
+
+    pts = _ellipse_points()
+    m = EllipseModel.from_estimate(pts)
+    assert m
+    assert np.allclose(m.center, [200.0, 150.0], atol=1e-6)
+    assert np.allclose(m.axes, [60.0, 18.0], atol=1e-6)
+    assert m.residuals(pts).max() < 1e-6
+    assert EllipseModel(m.conic).residuals(m.points(np.linspace(0, 6, 7))).max() < 1e-6
+
+
+@pytest.mark.parametrize("n", [0, 1, 4])
+def test_ellipse_needs_five_points(n):
+    from geolevel.fitting import EllipseModel
+
+    assert not EllipseModel.from_estimate(np.zeros((n, 2)))
+
+
+def test_ellipse_degenerate_and_bad_input():
+    from geolevel.fitting import EllipseModel
+
+    assert not EllipseModel.from_estimate(np.ones((8, 2)))
+    assert not EllipseModel.from_estimate(np.stack([np.arange(8.0), 2 * np.arange(8.0)], axis=1))
+    with pytest.raises(InputError, match=r"\(N, 2\)"):
+        EllipseModel.from_estimate(np.zeros((6, 3)))
+
+
+def test_ransac_ellipse_with_outliers_at_known_indices():
+    from geolevel.fitting import EllipseModel
+
+    pts = _ellipse_points(60, noise=0.3, seed=2)
+    bad = [4, 19, 33, 50]
+    centre = np.array([200.0, 150.0])
+    pts[bad] = centre + 1.6 * (pts[bad] - centre)  # pushed radially outward: off the curve
+    assert EllipseModel.from_estimate(np.delete(pts, bad, axis=0)).residuals(pts[bad]).min() > 5
+    model, inliers = ransac(pts, EllipseModel, min_samples=5, residual_threshold=1.5, max_trials=100, rng=0)
+    assert model
+    assert set(np.flatnonzero(~inliers)) >= set(bad)
+    assert inliers.sum() >= 54
+    assert np.allclose(model.center, [200.0, 150.0], atol=0.5)

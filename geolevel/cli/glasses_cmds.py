@@ -1,4 +1,8 @@
-"""``geolevel glasses``: size, pose and fill of unknown glasses in one image (mm, mL at this boundary)."""
+"""``geolevel glasses``: size, pose and fill of unknown glasses in one image (mm, mL at this boundary).
+
+Without ``--plane`` only the image is used: per glass the keypoints and the fill of the outer
+height by the cross-ratio (`geolevel.glasses.image_fill`, a cylinder assumed), no size.
+"""
 
 from __future__ import annotations
 
@@ -33,6 +37,22 @@ def glass_dict(est, bbox) -> dict:
         "bbox": [float(v) for v in bbox],
         "quantity_status": dict(est.quantity_status), "quantity_reason": dict(est.quantity_reason),
         "std": {k: float(v) for k, v in est.std.items()},
+        "level_source": est.diagnostics.get("level_source"),
+    }
+
+
+def image_only_dict(ev, bbox) -> dict:
+    """One glass's JSON object without a plane: keypoints and the cross-ratio height fraction."""
+    from ..glasses.image_fill import image_height_fraction
+    from ..glasses.model import KEYPOINT_NAMES
+
+    return {
+        "status": "image_only" if ev.has_keypoint[[0, 1, 2, 3]].all() else "no_glass",
+        "keypoints": {n: (None if not np.all(np.isfinite(p)) else [float(p[0]), float(p[1])]) for n, p in zip(KEYPOINT_NAMES, ev.keypoints)},
+        "height_fraction_outer": image_height_fraction(ev),
+        "assumption": "a cylinder: the side lines meet at the vertical vanishing point; fraction of the outer height up to the "
+                      "liquid line seen (bottom thickness and meniscus not removed)",
+        "bbox": [float(v) for v in bbox],
     }
 
 
@@ -51,9 +71,26 @@ def cmd_glasses(args) -> int:
     from .pose_args import support_plane
 
     plane = support_plane(args, image, camera)
+    model = None
+    if args.keypoint_model:
+        from ..glasses.onnx_keypoints import OnnxKeypointModel
+
+        model = OnnxKeypointModel(args.keypoint_model)
     results, ests = [], []
+    if plane is None:
+        from ..glasses.keypoints import detect_keypoints
+
+        for box in args.box:
+            ev = model.predict(image, box) if model is not None else detect_keypoints(image, box)
+            results.append(image_only_dict(ev, box))
+        text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
+        if args.json:
+            Path(args.json).write_text(text + "\n")
+        else:
+            print(text)
+        return 0
     for box in args.box:
-        est = estimate_glass(image, camera, plane, box)
+        est = estimate_glass(image, camera, plane, box, keypoint_model=model)
         ests.append(est)
         results.append(glass_dict(est, box))
     text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
@@ -84,11 +121,14 @@ def register(sub) -> None:
     s = sub.add_parser("glasses", help="size, pose and fill of unknown glasses (SPILL's job, classical)")
     s.add_argument("image", help="RGB image file")
     s.add_argument("--camera", required=True, help="camera file (JSON)")
-    s.add_argument("--plane", required=True,
-                   help="'depth' (fit to --depth) or a plane file {normal, offset_mm} (camera frame; geolevel.pose.plane_file)")
+    s.add_argument("--plane",
+                   help="'depth' (fit to --depth) or a plane file {normal, offset_mm} (camera frame; geolevel.pose.plane_file); "
+                        "without it: keypoints and the image-only fill of the outer height (a cylinder assumed)")
     s.add_argument("--depth", help="16-bit depth PNG (for --plane depth)")
     s.add_argument("--depth-scale", type=float, default=1.0, help="mm per depth unit (default 1)")
     s.add_argument("--box", type=float, nargs=4, action="append", metavar=("X", "Y", "W", "H"), help="a glass's region; repeat per glass")
+    s.add_argument("--keypoint-model", help="an ONNX keypoint network with SPILL's contract (geolevel.glasses.onnx_keypoints; "
+                                            "the onnx extra); default: the classical detector")
     s.add_argument("--json", help="write results here (default: stdout)")
     s.add_argument("--overlay", help="write the image with boxes, keypoints and sizes drawn")
     s.set_defaults(func=cmd_glasses)

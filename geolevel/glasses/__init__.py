@@ -4,7 +4,11 @@
 - `lift_glass`: the tapered cylinder on the support plane from that evidence (CasADi), with
   the liquid height, the volume and what the evidence cannot tell.
 - `estimate_glass`: both, for one box of an image.
+- `image_height_fraction`: the fill of the outer height from the image alone (a cross-ratio,
+  a cylinder assumed; `geolevel.glasses.image_fill`).
 - `read_glasses_in_the_wild`: Glasses-in-the-Wild's COCO keypoints, to score the keypoints.
+- `geolevel.glasses.onnx_keypoints.OnnxKeypointModel`: SPILL's keypoint network behind the
+  same interface (the ``onnx`` extra).
 
 Examples
 --------
@@ -15,6 +19,7 @@ Examples
 
 from .coco import CocoGlass, read_glasses_in_the_wild, score_keypoints
 from .evidence import GlassEvidence
+from .image_fill import height_fraction, image_height_fraction
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .keypoints_gt import instance_keypoints, truth_keypoints
 from .lifting import LiftOptions, glass_keypoints, glass_pose, lift_glass
@@ -23,5 +28,6 @@ from .pipeline import estimate_glass
 from .result import GlassEstimate
 
 __all__ = ["CocoGlass", "GlassEstimate", "GlassEvidence", "KEYPOINT_NAMES", "KeypointOptions", "LiftOptions", "detect_keypoints",
-           "estimate_glass", "glass_keypoints", "glass_pose", "instance_keypoints", "is_stemmed", "keypoints_3d", "lift_glass",
-           "outline_points", "read_glasses_in_the_wild", "score_keypoints", "spill_keypoints", "truth_keypoints"]
+           "estimate_glass", "glass_keypoints", "glass_pose", "height_fraction", "image_height_fraction", "instance_keypoints",
+           "is_stemmed", "keypoints_3d", "lift_glass", "outline_points", "read_glasses_in_the_wild", "score_keypoints", "spill_keypoints",
+           "truth_keypoints"]

@@ -73,6 +73,12 @@ from .result import GlassEstimate, failure
 
 SOLVERS = ("gauss-newton", "ipopt")
 
+#: Levenberg-Marquardt stops on a step below this (m for the position, relative for radius and
+#: height, rad for the taper: 1e-7 is 0.1 micrometre on a 10 cm glass) ...
+LM_STEP_TOL = 1e-7
+#: ... or on a relative cost decrease below this (the cost is then flat to float precision's 1e-10 of it).
+LM_GAIN_TOL = 1e-10
+
 #: Most sampled points per curve in one fit; more are thinned evenly (the cost is linear).
 MAX_RIM, MAX_BASE, MAX_SIDE, MAX_LIQUID = 48, 24, 48, 48
 
@@ -295,37 +301,45 @@ def _model_function():
     return G
 
 
-def _sampson_np(M, x, f):
-    """Sampson distances (px) of points ``x`` ``(n, 3)`` (normalized, homogeneous) to conic ``M`` and their gradient in M ``(n, 9)``."""
-    g = x @ M.T  # (n, 3): M x
+def _sampson_np(Ms, x, f):
+    """Sampson distances (px) of points ``x`` ``(n, 3)`` (normalized, homogeneous) to their conics ``Ms`` ``(n, 3, 3)``.
+
+    Returns the distances ``(n,)`` and their gradients in each point's conic ``(n, 9)``
+    (column-major flattening, index ``i + 3 j``, as CasADi's reshape).
+    """
+    g = np.einsum("nij,nj->ni", Ms, x)  # M x
     N = (g * x).sum(axis=1)
     nrm = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2) + 1e-300
     den = 2 * nrm
-    s = N / den
-    # d/dM_ij (column-major flattening, index i + 3 j, as CasADi's reshape).
-    xx = x[:, :, None] * x[:, None, :]  # x_i x_j
-    dden = np.zeros_like(xx)
-    dden[:, 0, :] = 2 * g[:, 0:1] * x / nrm[:, None]
-    dden[:, 1, :] = 2 * g[:, 1:2] * x / nrm[:, None]
-    grad = xx / den[:, None, None] - (N / den**2)[:, None, None] * dden
-    return f * s, f * grad.transpose(0, 2, 1).reshape(len(x), 9)
+    # dN/dM_ij = x_i x_j; d den/dM_ij = 2 g_i x_j / nrm for i < 2.
+    grad = x[:, :, None] * x[:, None, :] / den[:, None, None]
+    c = (N / (den * den * nrm))[:, None]
+    grad[:, 0, :] -= c * 2 * g[:, 0:1] * x
+    grad[:, 1, :] -= c * 2 * g[:, 1:2] * x
+    return f * N / den, f * grad.transpose(0, 2, 1).reshape(len(x), 9)
 
 
-def _fast_residuals(G, v, q, blocks, f, sample_w):
+def _pack_samples(blocks):
+    """The rim, base and side points in one ``(n, 3)`` array, with each point's block index ``(n,)``."""
+    pts = [b for b in blocks if len(b)]
+    idx = [np.full(len(b), k) for k, b in enumerate(blocks) if len(b)]
+    if not pts:
+        return np.zeros((0, 3)), np.zeros(0, dtype=int)
+    return np.concatenate(pts), np.concatenate(idx)
+
+
+def _fast_residuals(G, v, q, samples, f, sample_w):
+    """Residuals and Jacobian: one CasADi call for the model, one vectorized pass for all the samples' Sampson distances."""
     m, dm = G(v, q)
     m = np.asarray(m).ravel()
     dm = np.asarray(dm)
-    r = [m[:8]]
-    J = [dm[:8]]
-    for k, pts in enumerate(blocks):
-        if len(pts):
-            sl = slice(8 + 9 * k, 17 + 9 * k)
-            s, ds = _sampson_np(m[sl].reshape(3, 3, order="F"), pts, f)
-            r.append(sample_w * s)
-            J.append(sample_w * ds @ dm[sl])
-    r.append(m[-1:])
-    J.append(dm[-1:])
-    return np.concatenate(r), np.concatenate(J)
+    x, bi = samples
+    if not len(x):
+        return np.concatenate([m[:8], m[-1:]]), np.concatenate([dm[:8], dm[-1:]])
+    Ms = m[8:35].reshape(3, 3, 3).transpose(0, 2, 1)  # three column-major conics
+    s, ds = _sampson_np(Ms[bi], x, f)
+    Js = np.einsum("nk,nkv->nv", ds, dm[8:35].reshape(3, 9, -1)[bi])
+    return np.concatenate([m[:8], sample_w * s, m[-1:]]), np.concatenate([dm[:8], sample_w * Js, dm[-1:]])
 
 
 def _thin(pts, n):
@@ -387,11 +401,13 @@ def _solve_lm(fun, v0, opt, lower, upper):
             if cn < cost:
                 improved = True
                 dv = np.abs(vn - v).max()
+                gain = (cost - cn) / max(cost, 1e-300)
                 v, r, J, cost = vn, rn, Jn, cn
                 lam = max(lam / 5, 1e-9)
                 break
             lam *= 8
-        if not improved or dv < 1e-8:
+        # Converged: no better step, a step below LM_STEP_TOL, or a relative gain below LM_GAIN_TOL.
+        if not improved or dv < LM_STEP_TOL or gain < LM_GAIN_TOL:
             status = "converged"
             break
     w = 1.0 / np.sqrt(1 + (r / delta) ** 2)
@@ -596,11 +612,11 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
     upper = np.array([np.inf, np.inf, math.log(opt.radius_range[1]), math.log(opt.height_range[1]), opt.taper_range[1]])
     G = _model_function()
     homog = lambda pts: np.concatenate([pts, np.ones((len(pts), 1))], axis=1)  # noqa: E731
-    blocks = (homog(_thin(rim_n, MAX_RIM)), homog(_thin(base_n, MAX_BASE)), homog(_thin(side_n, MAX_SIDE)))
+    samples = _pack_samples((homog(_thin(rim_n, MAX_RIM)), homog(_thin(base_n, MAX_BASE)), homog(_thin(side_n, MAX_SIDE))))
 
     def run(prior):
         q = np.concatenate([[hc, f], Rp.reshape(-1, order="F"), tp, kp4.reshape(-1, order="F"), kw, prior])
-        fun = lambda v: _fast_residuals(G, v, q, blocks, f, opt.sample_weight)  # noqa: E731
+        fun = lambda v: _fast_residuals(G, v, q, samples, f, opt.sample_weight)  # noqa: E731
         if opt.solver == "ipopt":
             p = _parameters(hc, f, Rp, tp, kp4, kw, rim_n, base_n, side_n, prior, opt.sample_weight)
             v, its, st = _solve_ipopt(v0, p, opt, lower, upper)

@@ -23,20 +23,47 @@ from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .lifting import LiftOptions, lift_glass
 from .result import GlassEstimate, failure
 
+#: Level hypotheses kept this far (m) below the lifted rim: the lifted height is ~1.5 % off (1-2 mm)
+#: and the rim's own edges are 1-3 mm thick, so the estimator's 1.5 mm default lets the rim win.
+REFINE_TOP_MARGIN = 4e-3
+#: Contact-line confidence below which the level counts as weak (its wrong reads on renders sit there).
+WEAK_CONTACT_LINE_CONFIDENCE = 0.15
 
-def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEstimate) -> GlassEstimate:
-    """The estimate with its liquid height from `geolevel.estimate.estimate_level` on the lifted glass.
 
-    Kept unchanged (``diagnostics["level_source"] == "keypoints"``) when that estimator has no
-    level to give; its status and reason are in ``diagnostics["contact_line"]``.
+def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEstimate, options=None) -> GlassEstimate:
+    """The estimate with its liquid level from `geolevel.estimate.estimate_level` on the lifted glass.
+
+    The lifted glass becomes a frustum `Container` (`GlassEstimate.to_container`, with the
+    assumed wall and bottom); the contact-line estimator searches its level with the glass's
+    pose. When it has one, the liquid height, volume and fill are its, the contact height is
+    that level plus the meniscus it models, and the ``fluid_level`` keypoint becomes the
+    projection of that contact line's front point (`geolevel.glasses.model.spill_keypoints`).
+    ``options`` are the estimator's (`geolevel.estimate.options.EstimatorOptions`); by default its
+    own with `REFINE_TOP_MARGIN`. The liquid's status is `WEAK` below
+    `WEAK_CONTACT_LINE_CONFIDENCE`. Kept unchanged (``diagnostics["level_source"] == "keypoints"``) when that estimator has no
+    level to give; its status and reason are in ``diagnostics["contact_line"]``. The bottom
+    thickness stays an assumption either way (``quantity_status["bottom"]``).
+
+    Examples
+    --------
+    >>> from geolevel.glasses.result import failure
+    >>> cam = Camera.from_intrinsics(300, 300, 79.5, 59.5, 160, 120)
+    >>> refine_with_contact_line(None, cam, Plane([0, -1, 0], 0.2), failure("no_glass", "none")).status
+    'no_glass'
     """
     from dataclasses import replace
 
     from ..estimate import estimate_level
+    from ..estimate.hypotheses import seen_offset
+    from ..estimate.options import EstimatorOptions
+    from .model import spill_keypoints
 
+    if not est.ok:
+        return est
     t0 = time.perf_counter()
     container = est.to_container()
-    lv = estimate_level(image, camera, container, est.camera_from_container, up_in_camera=plane.normal)
+    opt = options if options is not None else EstimatorOptions(top_margin=REFINE_TOP_MARGIN)
+    lv = estimate_level(image, camera, container, est.camera_from_container, up_in_camera=plane.normal, options=opt)
     diag = dict(est.diagnostics)
     diag["contact_line"] = {"status": lv.status, "reason": lv.reason, "confidence": lv.confidence}
     diag["refine_ms"] = (time.perf_counter() - t0) * 1e3
@@ -45,11 +72,16 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         return replace(est, diagnostics=diag)
     diag["level_source"] = "contact_line"
     diag["keypoint_liquid_height"] = est.liquid_height
+    diag["keypoint_fluid_level"] = [float(v) for v in est.keypoints[4]]
+    z_contact = est.bottom + float(lv.height) + seen_offset(container, opt)
+    kp = est.keypoints.copy()
+    kp[4] = spill_keypoints(camera, est.camera_from_container, est.bottom_radius, est.radius, est.height, min(z_contact, est.height),
+                            est.wall)[4]
     qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
-    qs["liquid"] = R.FITTED
+    qs["liquid"] = R.FITTED if lv.confidence >= WEAK_CONTACT_LINE_CONFIDENCE else R.WEAK
     qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:g} mm assumed"
-    return replace(est, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, quantity_status=qs,
-                   quantity_reason=qr, diagnostics=diag)
+    return replace(est, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, contact_height=z_contact, keypoints=kp,
+                   quantity_status=qs, quantity_reason=qr, diagnostics=diag)
 
 
 def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=None, keypoint_options: KeypointOptions | None = None,
@@ -69,14 +101,14 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     refine_level : bool
         Re-estimate the liquid height with the contact-line estimator
         (`geolevel.estimate.estimate_level`) on the lifted glass as a `Container` (default True);
-        its result replaces the keypoint-based height when it is ok, and
-        ``diagnostics["level_source"]`` says which was kept.
+        its result replaces the keypoint-based height and the ``fluid_level`` keypoint when it
+        is ok, and ``diagnostics["level_source"]`` says which was kept.
 
     Returns
     -------
     GlassEstimate
         Also `NO_GLASS` (no glass-like outline in the box) and `STEMMED`; the timings
-        (``keypoints_ms``, ``lift_ms``) are in ``diagnostics``.
+        (``keypoints_ms``, ``lift_ms``, ``refine_ms``) are in ``diagnostics``.
     """
     if not isinstance(camera, Camera):
         raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
@@ -90,6 +122,8 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     est = lift_glass(ev, camera, plane, lift_options)
     if est.ok and refine_level:
         est = refine_with_contact_line(image, camera, plane, est)
+    elif est.ok:
+        est.diagnostics["level_source"] = "keypoints"
     est.diagnostics["keypoints_ms"] = (t1 - t0) * 1e3
     est.diagnostics["bbox"] = [float(v) for v in ev.bbox] if ev.bbox is not None else [float(v) for v in bbox]
     return est

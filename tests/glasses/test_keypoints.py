@@ -1,0 +1,81 @@
+"""Classical keypoints on drawn glasses: leaning in the image (a rotated rim ellipse), on plain and checker backgrounds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from geolevel import Camera
+from geolevel.errors import InputError
+from geolevel.glasses import KeypointOptions, detect_keypoints, is_stemmed
+from geolevel.glasses.lifting import glass_keypoints, glass_pose
+from geolevel.glasses.model import outline_points
+from geolevel.pose import Plane
+
+CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+
+
+def _background(kind):
+    if kind == "plain":
+        return np.full((480, 640, 3), 30, np.uint8)
+    yy, xx = np.mgrid[:480, :640]
+    # A checker seen in perspective-ish: squares of 14 px, sheared so its edges are not the image's axes.
+    c = ((np.floor((xx + 0.3 * yy) / 14) + np.floor(yy / 14)) % 2).astype(np.uint8)
+    img = np.where(c[..., None] == 1, np.array([70, 150, 70], np.uint8), np.array([190, 190, 150], np.uint8))
+    return img.astype(np.uint8)
+
+
+def _drawn(x, y, el, r0=0.03, r1=0.04, h=0.11, background="plain"):
+    import cv2
+
+    table = Plane([0.0, -math.cos(el), -math.sin(el)], 0.3)
+    T = glass_pose(table, x, y)
+    rim, base, sides = outline_points(CAM, T, r0, r1, h, n=256)
+    img = _background(background)
+    m = len(sides) // 2
+    for curve, closed in ((rim, True), (base, False), (sides[:m], False), (sides[m:], False)):
+        cv2.polylines(img, [np.round(curve * 16).astype(np.int32)], closed, (240, 240, 240), 2, cv2.LINE_AA, shift=4)
+    pts = np.concatenate([rim, base, sides])
+    (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+    box = [float(np.floor(x0 + 0.5)), float(np.floor(y0 + 0.5)), float(np.floor(x1 + 0.5) - np.floor(x0 + 0.5) + 1),
+           float(np.floor(y1 + 0.5) - np.floor(y0 + 0.5) + 1)]
+    return img, box, glass_keypoints(CAM, T, r0, r1, h, 0.05)
+
+
+@pytest.mark.parametrize("background", ["plain", "checker"])
+@pytest.mark.parametrize("x,y,el", [(0.0, 0.42, 0.5), (0.13, 0.40, 0.55), (-0.12, 0.45, 0.7)])
+def test_keypoints_of_leaning_glasses(background, x, y, el):
+    img, box, kp = _drawn(x, y, el, background=background)
+    ev = detect_keypoints(img, box)
+    assert ev.score == 1.0
+    err = np.linalg.norm(ev.keypoints[:4] - kp[:4], axis=1)
+    # Strokes 2 px wide around the true outline: about a pixel of ambiguity on every curve. The
+    # worst case, a strongly leaning glass on the checker, loses a few degrees on one side line,
+    # which moves bottom_front most (it is the farthest from the rim).
+    assert err.max() < 9.0 and np.median(err) < 3.5, err
+    # A leaning glass: the rim's side keypoints are not at one height, and the detector sees it.
+    if abs(x) > 0.1:
+        assert abs(kp[2, 1] - kp[3, 1]) > 3
+        assert np.sign(ev.keypoints[2, 1] - ev.keypoints[3, 1]) == np.sign(kp[2, 1] - kp[3, 1])
+    assert len(ev.rim_points) and len(ev.side_points) and len(ev.base_points)
+
+
+def test_a_stemmed_outline_is_reported():
+    import cv2
+
+    img = np.full((300, 300, 3), 30, np.uint8)
+    cv2.ellipse(img, (150, 60), (60, 15), 0, 0, 360, (230, 230, 230), 2)
+    cv2.line(img, (90, 60), (146, 240), (230, 230, 230), 2)
+    cv2.line(img, (210, 60), (154, 240), (230, 230, 230), 2)
+    ev = detect_keypoints(img, [89, 45, 123, 200])
+    assert is_stemmed(ev) or ev.score == 0.0
+
+
+def test_blank_and_invalid_boxes():
+    assert detect_keypoints(np.full((100, 100), 50, np.uint8), [10, 10, 50, 70]).score == 0.0
+    with pytest.raises(InputError, match="bbox"):
+        detect_keypoints(np.zeros((50, 50), np.uint8), [0, 0, 3, 3])
+    with pytest.raises(InputError, match="side_quantile"):
+        KeypointOptions(side_quantile=-1.0)
