@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MissingFileError, ShapeError, require
+from ..errors import InputError, ShapeError
+from ..onnx_session import cpu_session
 from ..validate import as_image, as_int, as_points, as_scalar
 
 #: Growth of the crop box on each side, as a fraction of the silhouette's width and height:
@@ -257,26 +258,12 @@ class OnnxLiquidSegmenter:
     """
 
     def __init__(self, path, *, threshold: float = THRESHOLD, margin: float = CROP_MARGIN, threads: int = 1):
-        ort = require("onnxruntime", "onnx")
         self.threshold = as_scalar("threshold", threshold)
         if not 0.0 < self.threshold < 1.0:
             raise InputError(f"`threshold` must be in (0, 1), got {threshold!r}")
         self.margin = as_scalar("margin", margin, nonnegative=True)
         self.path = Path(path)
-        if not self.path.is_file():
-            raise MissingFileError(f"`path` must be an ONNX file, got {self.path} (no such file)")
-        so = ort.SessionOptions()
-        so.log_severity_level = 3  # errors only: the library never prints
-        so.intra_op_num_threads = as_int("threads", threads, minimum=0)
-        so.inter_op_num_threads = 1
-        try:
-            self._session = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        except _ort_errors(ort) as err:
-            raise InputError(f"`path` {self.path} is not a model onnxruntime can load: {err}") from err
-        inputs = self._session.get_inputs()
-        if len(inputs) != 1:
-            raise ShapeError(f"`path` {self.path}: the model must have one input, got {len(inputs)}")
-        inp = inputs[0]
+        self._session, inp = cpu_session(self.path, threads)
         shape = tuple(inp.shape)
         shown = tuple(d if isinstance(d, int) else "?" for d in shape)
         if inp.type != "tensor(float)":
@@ -443,7 +430,3 @@ def predict_lines(segmenter: OnnxLiquidSegmenter, dataset, split: str) -> dict:
     return out
 
 
-def _ort_errors(ort) -> tuple[type, ...]:
-    state = ort.capi.onnxruntime_pybind11_state
-    names = ("Fail", "InvalidArgument", "InvalidGraph", "InvalidProtobuf", "NoSuchFile", "NoModel", "NotImplemented", "RuntimeException")
-    return tuple(getattr(state, n) for n in names if hasattr(state, n))

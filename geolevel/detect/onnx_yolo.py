@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, MissingFileError, ShapeError, require
+from ..errors import InputError, ShapeError
+from ..onnx_session import cpu_session
 from ..validate import as_image, as_int, choice
 from .base import Detection, DetectorOptions, as_boxes, as_class_names, clip_boxes, detections_from_arrays, nms
 
@@ -328,11 +329,6 @@ def decode_yolo(output, num_classes: int, layout: str = "auto", score_threshold:
     return boxes, scores[keep], ids[keep].astype(np.int64)
 
 
-def _ort_errors(ort) -> tuple[type, ...]:
-    state = ort.capi.onnxruntime_pybind11_state
-    names = ("Fail", "InvalidArgument", "InvalidGraph", "InvalidProtobuf", "NoSuchFile", "NoModel", "NotImplemented", "RuntimeException")
-    return tuple(getattr(state, n) for n in names if hasattr(state, n))
-
 
 def _static(dim):
     return int(dim) if isinstance(dim, (int, np.integer)) else None
@@ -376,7 +372,6 @@ class OnnxYoloDetector:
     """
 
     def __init__(self, path, class_names, options: DetectorOptions | None = None):
-        ort = require("onnxruntime", "onnx")
         self.class_names = as_class_names("class_names", class_names)
         if options is None:
             options = YoloOptions()
@@ -384,20 +379,8 @@ class OnnxYoloDetector:
             options = YoloOptions(**{f.name: getattr(options, f.name) for f in dataclasses.fields(DetectorOptions)})
         self.options = options
         self.path = Path(path)
-        if not self.path.is_file():
-            raise MissingFileError(f"`path` must be an ONNX file, got {self.path} (no such file)")
-        so = ort.SessionOptions()
-        so.log_severity_level = 3  # errors only: the library never prints
-        so.intra_op_num_threads = options.threads
-        so.inter_op_num_threads = 1
-        try:
-            self._session = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        except _ort_errors(ort) as err:
-            raise InputError(f"`path` {self.path} is not a model onnxruntime can load: {err}") from err
-        inputs, outputs = self._session.get_inputs(), self._session.get_outputs()
-        if len(inputs) != 1:
-            raise ShapeError(f"`path` {self.path}: the model must have one input, got {len(inputs)} ({', '.join(i.name for i in inputs)})")
-        inp = inputs[0]
+        self._session, inp = cpu_session(self.path, options.threads)
+        outputs = self._session.get_outputs()
         shape = tuple(inp.shape)
         shown = tuple(d if _static(d) is not None else "?" for d in shape)
         if inp.type != "tensor(float)":

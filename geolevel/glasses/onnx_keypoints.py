@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..detect.onnx_yolo import _ort_errors
-from ..errors import InputError, MissingFileError, ShapeError, require
+from ..errors import InputError, ShapeError
+from ..onnx_session import cpu_session
 from ..validate import as_image, as_int, as_matrix, as_scalar
 from .evidence import GlassEvidence
 
@@ -182,28 +182,15 @@ class OnnxKeypointModel:
     """
 
     def __init__(self, path, options: OnnxKeypointOptions | None = None):
-        ort = require("onnxruntime", "onnx")
         self.options = options or OnnxKeypointOptions()
         if not isinstance(self.options, OnnxKeypointOptions):
             raise InputError(f"`options` must be OnnxKeypointOptions, got {type(self.options).__name__}")
         self.path = Path(path)
-        if not self.path.is_file():
-            raise MissingFileError(f"`path` must be an ONNX file, got {self.path} (no such file)")
-        so = ort.SessionOptions()
-        so.log_severity_level = 3  # errors only: the library never prints
-        so.intra_op_num_threads = self.options.threads
-        so.inter_op_num_threads = 1
-        try:
-            self._session = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        except _ort_errors(ort) as err:
-            raise InputError(f"`path` {self.path} is not a model onnxruntime can load: {err}") from err
-        inputs = self._session.get_inputs()
-        if len(inputs) != 1:
-            raise ShapeError(f"`path` {self.path}: the model must have one input, got {len(inputs)}")
-        shape = tuple(inputs[0].shape)
+        self._session, inp = cpu_session(self.path, self.options.threads)
+        shape = tuple(inp.shape)
         if len(shape) != 4 or tuple(shape[1:]) != (3, CROP_SIZE, CROP_SIZE):
             raise ShapeError(f"`path` {self.path}: the input must be (1, 3, {CROP_SIZE}, {CROP_SIZE}), got {shape}")
-        self._input_name = inputs[0].name
+        self._input_name = inp.name
 
     def crop(self, image, bbox) -> np.ndarray:
         """The network's input ``(1, 3, 256, 256)`` float32 for the glass in ``bbox``."""
