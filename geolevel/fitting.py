@@ -66,6 +66,28 @@ class LineModel:
         return np.abs(np.asarray(data, dtype=np.float64) @ self.normal - self.offset)
 
 
+def parabolic_peaks(values, offsets) -> np.ndarray:
+    """``(N,)`` sub-sample peak positions of ``(N, K)`` profiles sampled at ``(K,)`` evenly spaced ``offsets``.
+
+    Each row's maximum (kept off the ends) is refined by the parabola through it and its two
+    neighbours, by at most half a step; a row whose neighbourhood is not concave keeps the sample.
+
+    Examples
+    --------
+    >>> offs = np.arange(-2.0, 2.5, 0.5)
+    >>> parabolic_peaks(-(offs[None, :] - 0.3) ** 2, offs).round(6).tolist()
+    [0.3]
+    """
+    v = np.asarray(values, dtype=np.float64)
+    offs = np.asarray(offsets, dtype=np.float64)
+    k = np.clip(np.argmax(v, axis=1), 1, len(offs) - 2)
+    rows = np.arange(len(v))
+    a, b, c = v[rows, k - 1], v[rows, k], v[rows, k + 1]
+    den = a - 2 * b + c
+    frac = np.where(den < 0, 0.5 * (a - c) / np.where(den < 0, den, -1.0), 0.0)
+    return offs[k] + np.clip(frac, -0.5, 0.5) * (offs[1] - offs[0])
+
+
 _BERNSTEIN = np.array([1.0, 3.0, 3.0, 1.0])
 
 

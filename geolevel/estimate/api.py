@@ -22,7 +22,7 @@ import numpy as np
 from ..camera import Camera
 from ..container import Container
 from ..errors import DTypeError, InputError
-from ..fitting import CubicBezierModel, ransac
+from ..fitting import CubicBezierModel, parabolic_peaks, ransac
 from ..projection import front_half
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
@@ -247,14 +247,10 @@ def _bezier(camera, T, container, ev, line, up_in, opt):
     kernel = np.array([1.0, 2.0, 3.0, 2.0, 1.0]) / 9.0
     padded = np.pad(resp, ((2, 2), (0, 0)), mode="edge")
     smooth = sum(w * padded[i:i + len(resp)] for i, w in enumerate(kernel))
-    k = np.clip(np.argmax(smooth, axis=1), 1, len(offs) - 2)
-    rows = np.arange(len(line))
-    a, b, c = smooth[rows, k - 1], smooth[rows, k], smooth[rows, k + 1]
-    den = a - 2 * b + c
-    frac = np.where(den < 0, 0.5 * (a - c) / np.where(den < 0, den, -1.0), 0.0)
-    off = offs[k] + np.clip(frac, -0.5, 0.5) * (offs[1] - offs[0])
+    off = parabolic_peaks(smooth, offs)
     pts = line + off[:, None] * nrm
-    strong = smooth[rows, k] > 0.5 * np.median(smooth.max(axis=1))
+    peak = smooth[np.arange(len(line)), np.clip(np.argmax(smooth, axis=1), 1, len(offs) - 2)]
+    strong = peak > 0.5 * np.median(smooth.max(axis=1))
     pts = pts[strong]
     model, inl = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=opt.bezier.threshold_px,
                         max_trials=opt.bezier.max_trials, stop_inlier_fraction=0.9, rng=0)

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..fitting import EllipseModel, LineModel, ransac
+from ..fitting import EllipseModel, LineModel, parabolic_peaks, ransac
 from ..validate import as_image, as_int, as_matrix, as_scalar
 from .evidence import GlassEvidence
 
@@ -136,13 +136,7 @@ def _snap(mag, pts, normals, reach=3.0):
     offs = np.linspace(-reach, reach, int(4 * reach) + 1)
     cand = pts[:, None, :] + offs[None, :, None] * normals[:, None, :]
     vals = _sample(mag, cand.reshape(-1, 2)).reshape(len(pts), len(offs))
-    k = np.clip(np.argmax(vals, axis=1), 1, len(offs) - 2)
-    i = np.arange(len(pts))
-    v0, v1, v2 = vals[i, k - 1], vals[i, k], vals[i, k + 1]
-    den = v0 - 2 * v1 + v2
-    frac = np.where(den < 0, 0.5 * (v0 - v2) / np.where(den < 0, den, -1), 0.0)
-    off = offs[k] + np.clip(frac, -0.5, 0.5) * (offs[1] - offs[0])
-    return pts + off[:, None] * normals
+    return pts + parabolic_peaks(vals, offs)[:, None] * normals
 
 
 _RIM_T = np.linspace(0, 2 * np.pi, 48, endpoint=False)
