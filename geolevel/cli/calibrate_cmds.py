@@ -10,15 +10,12 @@ import argparse
 import json
 import sys
 
-from .common import table
+from .common import int_pair, table
 
 
 def squares_arg(text: str) -> tuple[int, int]:
     """``"7x5"`` -> ``(7, 5)``: squares along x and y of a board."""
-    try:
-        x, y = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"squares must be XxY, e.g. 7x5, got {text!r}") from None
+    x, y = int_pair(text, "squares must be XxY, e.g. 7x5")
     if x < 2 or y < 2:
         raise argparse.ArgumentTypeError(f"a board needs at least 2x2 squares, got {text!r}")
     return x, y

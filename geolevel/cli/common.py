@@ -12,11 +12,17 @@ def table(rows: list[list[str]]) -> str:
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
 
 
-def size_arg(text: str) -> tuple[int, int]:
+def int_pair(text: str, form: str) -> tuple[int, int]:
+    """``"AxB"`` -> ``(A, B)``; an argparse error naming ``form`` otherwise."""
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
+        a, b = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"{form}, got {text!r}") from None
+    return a, b
+
+
+def size_arg(text: str) -> tuple[int, int]:
+    w, h = int_pair(text, "size must be WIDTHxHEIGHT")
     if w < 8 or h < 8:
         raise argparse.ArgumentTypeError(f"size must be at least 8x8, got {text!r}")
     return w, h

@@ -56,6 +56,15 @@ def image_only_dict(ev, bbox) -> dict:
     }
 
 
+def _write_results(args, results) -> None:
+    """The JSON of the glasses found: to ``--json``, else to stdout."""
+    text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    else:
+        print(text)
+
+
 def cmd_glasses(args) -> int:
     """Glasses in one image: keypoints in each box, lifted on the support plane; JSON and an overlay."""
     from .. import overlay
@@ -83,21 +92,13 @@ def cmd_glasses(args) -> int:
         for box in args.box:
             ev = model.predict(image, box) if model is not None else detect_keypoints(image, box)
             results.append(image_only_dict(ev, box))
-        text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
-        if args.json:
-            Path(args.json).write_text(text + "\n")
-        else:
-            print(text)
+        _write_results(args, results)
         return 0
     for box in args.box:
         est = estimate_glass(image, camera, plane, box, keypoint_model=model)
         ests.append(est)
         results.append(glass_dict(est, box))
-    text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
-    if args.json:
-        Path(args.json).write_text(text + "\n")
-    else:
-        print(text)
+    _write_results(args, results)
     if args.overlay:
         img = image
         for est, box in zip(ests, args.box):
