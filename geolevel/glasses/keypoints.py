@@ -55,8 +55,6 @@ class KeypointOptions:
 
     Attributes
     ----------
-    side_band : float
-        Unused by the tangent-line search (kept for option files; 0.35).
     side_quantile : float
         Quantile of the gradient across a candidate side line that scores it (0.3): the
         silhouette runs the line's whole length, a background's edges do not.
@@ -76,7 +74,6 @@ class KeypointOptions:
         Seed of the RANSACs (0): the same image gives the same keypoints.
     """
 
-    side_band: float = 0.35
     side_quantile: float = 0.3
     max_side_asymmetry: float = math.radians(3.0)
     outer_preference: float = 0.25
@@ -86,7 +83,7 @@ class KeypointOptions:
     rng: int = 0
 
     def __post_init__(self):
-        for name in ("side_band", "side_quantile", "max_side_asymmetry", "outer_preference", "min_side_inliers", "stem_ratio", "min_liquid_snr"):
+        for name in ("side_quantile", "max_side_asymmetry", "outer_preference", "min_side_inliers", "stem_ratio", "min_liquid_snr"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
         object.__setattr__(self, "rng", as_int("rng", self.rng, minimum=0))
 
