@@ -81,10 +81,11 @@ def _mesh(mi, name, V, F, N=None, props=None):
         p[k] = v
     m = mi.Mesh(name, len(V), len(F), p, has_vertex_normals=N is not None)
     params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(np.asarray(V, np.float32).ravel())
-    params["faces"] = mi.UInt32(np.asarray(F, np.uint32).ravel())
-    if N is not None:
-        params["vertex_normals"] = mi.Float(np.asarray(N, np.float32).ravel())
+    # Buffers are built with the type the variant's mesh holds (a JIT array under llvm_ad_rgb,
+    # a dynamic scalar array under scalar_rgb, where mi.Float is a plain float).
+    for key, arr, dtype in (("vertex_positions", V, np.float32), ("faces", F, np.uint32), ("vertex_normals", N, np.float32)):
+        if arr is not None:
+            params[key] = type(params[key])(np.asarray(arr, dtype).ravel())
     params.update()
     return m
 

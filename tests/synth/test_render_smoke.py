@@ -38,6 +38,14 @@ def test_render_frame_output(spec, mi):
     assert len(records) == 1 and records[0].masks["mask_visib"].any()
 
 
+@pytest.fixture(scope="module")
+def jit_mi(mi):
+    """Mitsuba in a JIT variant: the ray-level checks trace rays in bulk, which scalar_rgb cannot."""
+    if not mi.variant().startswith(("llvm", "cuda")):
+        pytest.skip(f"needs Mitsuba's llvm variant (libLLVM 16-19; .ci/run installs libllvm19), got {mi.variant()}")
+    return mi
+
+
 def rendered_silhouette(mi, spec):
     """Pixels whose camera ray first meets a surface of container 0, from a shape-index render."""
     import drjit as dr
@@ -51,8 +59,8 @@ def rendered_silhouette(mi, spec):
     return np.isin(np.round(index).astype(np.int64), ours)
 
 
-def test_rendered_silhouette_is_where_the_projection_puts_it(spec, mi):
-    silhouette = rendered_silhouette(mi, spec)
+def test_rendered_silhouette_is_where_the_projection_puts_it(spec, jit_mi):
+    silhouette = rendered_silhouette(jit_mi, spec)
     records, _ = annotate(spec)
     visib = records[0].masks["mask_visib"]
     iou = (silhouette & visib).sum() / (silhouette | visib).sum()
@@ -93,7 +101,8 @@ def test_bright_emitter_lands_where_the_projection_puts_it(spec, mi):
     np.testing.assert_allclose(centroid, expected, atol=0.2)
 
 
-def test_refraction_chain_meets_the_analytic_contact_points(spec, mi):
+def test_refraction_chain_meets_the_analytic_contact_points(spec, jit_mi):
+    mi = jit_mi
     # The pixels where the ground truth sees contact points through the wall: Mitsuba's rays from
     # them, refracted at its outer wall, must reach the inner wall at those points. Mitsuba's ray
     # offsets (RayEpsilon x scene scale) once put them 20-40 um off at metre units.
