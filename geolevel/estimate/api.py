@@ -144,7 +144,7 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     continuation = np.clip(1.0 - opt.continuation_weight * cont, 0.0, 1.0)
     score = np.where(usable & in_range, np.maximum(edge, 0.0) * region_w * continuation, -np.inf)
     j = int(np.argmax(score))
-    conf, snr = _confidence(heights, score, j)
+    conf, snr = _confidence(heights, score, j, edge[usable & in_range])
     # Fewer visible points than a whole front half (occluded, out of the image): less sure.
     front_total = max(1, int(curves.front[j].sum()))
     coverage = min(1.0, n[j] / front_total)
@@ -205,17 +205,23 @@ def _peak_ratio(heights, score, j):
     return float(np.clip(np.max(score[far]) / score[j], 0.0, 1.0)) if np.any(far) and score[j] > 0 else 1.0
 
 
-def _confidence(heights, score, j):
-    """Confidence from the profile: a single sharp peak vs several comparable ones."""
+def _confidence(heights, score, j, spread_of):
+    """Confidence from the profile: a single peak vs several comparable ones; its prominence.
+
+    The noise scale is the MAD of the unclipped top-hat profile ``spread_of``: the score itself
+    is clipped at 0, so over half of it can be exactly 0 and its own MAD would be 0.
+    """
     ok = np.isfinite(score)
-    base = float(np.median(score[ok]))
-    spread = float(np.median(np.abs(score[ok] - base)) * 1.4826) + 1e-9
-    p1 = score[j] - base
+    base = float(np.median(spread_of))
+    spread = float(np.median(np.abs(spread_of - base)) * 1.4826) + NORM_EPS
+    p1 = score[j] - max(base, 0.0)
     far = ok & (np.abs(heights - heights[j]) > _SECOND_PEAK_SEP_M)
-    p2 = float(np.max(score[far]) - base) if np.any(far) else 0.0
+    p2 = float(np.max(score[far]) - max(base, 0.0)) if np.any(far) else 0.0
     snr = p1 / spread
     ratio = max(p2, 0.0) / p1 if p1 > 0 else 1.0
-    conf = float(np.clip((1.0 - ratio) * (1.0 - np.exp(-snr / 8.0)), 0.0, 1.0))
+    # The prominence gates the estimate (`_MIN_SNR`); above it, what makes a level doubtful is
+    # a second level that scores nearly as well.
+    conf = float(np.clip(1.0 - ratio, 0.0, 1.0))
     return conf, float(snr)
 
 
