@@ -622,7 +622,7 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     >>> guess = cylinder("beaker-250ml", outer_radius=0.035, height=0.095, wall=0.0028, bottom=0.0045)
     >>> cal = calibrate_fill(guess, sorted(images, key=lambda i: i.volume)[::5])
     >>> cal.ok, cal.identifiable, round(cal.container.spec["bottom"], 1)
-    (True, {'bottom': True, 'wall': True, 'scale': False}, 1.4)
+    (True, {'bottom': True, 'wall': True, 'scale': False}, 1.3)
     """
     opt = options or FillCalibrationOptions()
     images = tuple(images)

@@ -17,6 +17,8 @@ Examples
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..camera import Camera
@@ -28,10 +30,11 @@ from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
 from ..validate import as_direction, as_image
 from . import result as R
+from .background import background_check
 from .evidence import evidence, oriented_response
 from .hypotheses import outside_response, project_curves, region_split_scores, score_curves, seen_offset, upper_envelopes
 from .options import EstimatorOptions
-from .regions import region
+from .regions import region, structure_mask
 from .result import LevelEstimate, failure
 
 #: A peak is "another level" when it lies farther than this (m) from the best one.
@@ -92,7 +95,7 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
         return failure(R.BEHIND_CAMERA, "the container is behind the camera")
     if np.any(depth <= MIN_DEPTH_M):
         return failure(R.OUT_OF_VIEW, "the container reaches behind the camera plane")
-    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind)
+    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind, beside_px=opt.background_px)
     if reg is None:
         return failure(R.OUT_OF_VIEW, "the container's outline misses the image")
     if reg.usable.sum() < 50:
@@ -103,6 +106,10 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     if hmax <= 0:
         return failure(R.NO_EDGE, "the container cannot hold liquid in this orientation (its opening faces down)")
     ev = evidence(img, reg.box, reg.mask, rectified=opt.rectify)
+    if opt.structure_px > 0:
+        # The rim and the bottom are edges of the container itself: no evidence of the liquid.
+        keep = (~structure_mask(camera, T, container, reg.box, opt.structure_px)).astype(np.float32)
+        ev = replace(ev, jxx=ev.jxx * keep, jxy=ev.jxy * keep, jyy=ev.jyy * keep)
     # The camera below the surface sees the back half through the liquid body: it does not count.
     cam_height = float(up_in @ invert(T)[:3, 3]) - container.inner_bottom(up_in)
 
@@ -132,6 +139,7 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     base = _running_median(raw, usable, max(1, int(round(opt.tophat_window / opt.height_step))))
     edge = np.where(usable, raw - base, -np.inf)
     region_w = np.ones_like(heights)
+    split = np.zeros_like(heights)
     if opt.region_weight > 0:
         # The liquid changes how the container's inside looks: a level that splits its pixels
         # into two unlike regions is preferred over an edge of the bottom or the rim.
@@ -153,7 +161,7 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     # An edge the region split does not back (the pixels above and below look alike) is more
     # likely structure or background than the liquid's line.
     conf *= float(region_w[j])
-    diag = {"snr": snr, "peak_ratio": _peak_ratio(heights, score, j), "region_support": float(region_w[j]),
+    diag = {"snr": snr, "peak_ratio": _peak_ratio(heights, score, j), "region_support": float(region_w[j]), "region_split": float(split[j]),
             "visible_points": int(n[j]), "coverage": coverage, "behind_fraction": reg.behind_fraction,
             "continuation": float(continuation[j]), "edge_prominence": float(edge[j] / (np.median(np.abs(edge[usable])) + NORM_EPS))}
     prof = np.stack([heights, np.where(np.isfinite(score), score, np.nan)], axis=1)
@@ -176,6 +184,13 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
             den = a - 2 * b + cc
             if den < 0:
                 h = float(np.clip(h + 0.5 * (a - cc) / den * opt.fine_step, lo, hi))
+    if opt.background_px > 0:
+        # Above the level the container must let the background through as it is beside it.
+        env = upper_envelopes(project_curves(camera, T, container, np.array([h]), up_in, opt), reg.box)[0]
+        chk = background_check(ev.lab, reg.beside, reg.usable, env)
+        if chk is not None:
+            conf *= min(1.0, chk.agreement / opt.background_agreement)
+            diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)
     line = _seen_line(camera, T, container, h, up_in, up_c, opt)
     bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, opt)
     vol = container.volume(h, up_in)

@@ -41,6 +41,8 @@ class Evidence:
         Rectified (or plain) colour channels.
     jxx, jxy, jyy : (h, w) float32 arrays
         Structure tensor of the channel gradients.
+    lab : (h, w, 3) float32 array or None
+        The crop in CIELAB, unnormalised (L 0-100): absolute colour differences (Delta E).
     """
 
     origin: np.ndarray
@@ -48,6 +50,7 @@ class Evidence:
     jxx: np.ndarray
     jxy: np.ndarray
     jyy: np.ndarray
+    lab: np.ndarray | None = None
 
 
 def rectify(crop_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -60,10 +63,18 @@ def rectify(crop_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
     >>> z.shape, bool(abs(z[:4, :, 0].mean() - z[4:, :, 0].mean()) > 1)
     ((8, 8, 3), True)
     """
+    return _normalise(to_lab(crop_rgb), mask)
+
+
+def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
+    """``(h, w, 3)`` float32 CIELAB (L in 0-100) of an RGB crop, uint8 or float in [0, 1]."""
     import cv2
 
     f = crop_rgb.astype(np.float32) / (255.0 if crop_rgb.dtype == np.uint8 else 1.0)
-    lab = cv2.cvtColor(f, cv2.COLOR_RGB2Lab)
+    return cv2.cvtColor(f, cv2.COLOR_RGB2Lab)
+
+
+def _normalise(lab: np.ndarray, mask: np.ndarray) -> np.ndarray:
     # Robust statistics on every STATS_STRIDE-th pixel: the same to well under 1 % of the MAD.
     sub = lab[::STATS_STRIDE, ::STATS_STRIDE]
     msub = mask[::STATS_STRIDE, ::STATS_STRIDE]
@@ -92,14 +103,15 @@ def evidence(image: np.ndarray, box, mask: np.ndarray | None, rectified: bool = 
         crop = np.repeat(crop[..., None], 3, axis=2)
     if mask is None:
         mask = np.ones(crop.shape[:2], bool)
-    ch = rectify(crop, mask) if rectified else plain(crop)
+    lab = to_lab(crop)
+    ch = _normalise(lab, mask) if rectified else plain(crop)
     ch = cv2.GaussianBlur(ch, (0, 0), SMOOTH_SIGMA_PX)
     gx = cv2.Sobel(ch, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ch, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
     if gx.ndim == 2:
         gx, gy = gx[..., None], gy[..., None]
     tensor = [np.einsum("ijk,ijk->ij", a, b) for a, b in ((gx, gx), (gx, gy), (gy, gy))]
-    return Evidence(np.array([x0, y0]), ch, *tensor)
+    return Evidence(np.array([x0, y0]), ch, *tensor, lab=lab)
 
 
 def sample(img: np.ndarray, xy_crop: np.ndarray) -> np.ndarray:

@@ -101,12 +101,28 @@ def score_curves(ev: Evidence, curves: CurveSet, visible_fn, options: EstimatorO
         above += sample(ev.channels, xy0 - d)
         below += sample(ev.channels, xy0 + d)
     contrast = np.linalg.norm(above - below, axis=-1) / 3.0
-    wsum = weight.sum(axis=1)
-    safe = np.maximum(wsum, NORM_EPS)
     # Normals of points next to a missing one are NaN: such points carry no weight.
     weight = np.where(np.isfinite(edge) & np.isfinite(contrast), weight, 0.0)
-    e = (weight * np.nan_to_num(edge)).sum(axis=1) / safe
-    c = (weight * np.nan_to_num(contrast)).sum(axis=1) / safe
+    if options.both_halves:
+        # A level is a closed curve: where its back half is seen, it must show there too. An
+        # edge of something else (an opaque object's top, a shelf seen through) fits one half
+        # only; the weighted geometric mean of the halves' means keeps it low.
+        wf = np.where(curves.front, weight, 0.0)
+        wb = weight - wf
+        nb = (wb > 0).sum(axis=1)
+        has_back = (back > 0) & (nb >= max(3, options.min_points // 2))
+
+        def combine(v):
+            vf = (wf * np.nan_to_num(v)).sum(axis=1) / np.maximum(wf.sum(axis=1), NORM_EPS)
+            vb = (wb * np.nan_to_num(v)).sum(axis=1) / np.maximum(wb.sum(axis=1), NORM_EPS)
+            g = np.exp((np.log(np.maximum(vf, NORM_EPS)) + back * np.log(np.maximum(vb, NORM_EPS))) / (1.0 + back))
+            return np.where(has_back, g, vf)
+
+        e, c = combine(edge), combine(contrast)
+    else:
+        safe = np.maximum(weight.sum(axis=1), NORM_EPS)
+        e = (weight * np.nan_to_num(edge)).sum(axis=1) / safe
+        c = (weight * np.nan_to_num(contrast)).sum(axis=1) / safe
     return e, c, (vis & curves.front).sum(axis=1)
 
 

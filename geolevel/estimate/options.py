@@ -48,6 +48,9 @@ class EstimatorOptions:
         Model the meniscus: the line seen is where the liquid climbs the wall (True).
     back_weight : float
         Weight of the back half of the contact curve, seen through the liquid or the air (0.5).
+    both_halves : bool
+        Where the back half of a level's curve is seen, the hypothesis must show on both halves
+        (weighted geometric mean of their scores) rather than on their sum (True).
     contrast_weight : float
         Weight of the appearance change across the curve relative to the edge term (0.5).
     contrast_px : float
@@ -65,6 +68,15 @@ class EstimatorOptions:
     continuation_weight : float
         How much an edge that continues outside the container's outline (a background edge seen
         through it) is discounted: the score is multiplied by ``1 - w * outside / inside`` (0.5).
+    structure_px : float
+        Edge evidence within this distance (px) of the container's own rim and bottom edges,
+        front and back halves, is ignored: those edges are there full or empty (2.5); 0 keeps it.
+    background_px : int
+        Width (px) of the band of background beside the container that the reported level's
+        air part is compared with, row by row (12); 0 skips the check (`background`).
+    background_agreement : float
+        In (0, 1]: the background check's agreement at and above which the confidence is kept
+        whole; below it the confidence shrinks in proportion (0.5).
     tophat_window : float
         Half width (m) of the running median subtracted from the score profile (4 mm): broad
         responses (texture seen through the liquid) are removed, sharp lines kept.
@@ -89,6 +101,7 @@ class EstimatorOptions:
     refraction: bool = True
     meniscus: bool = True
     back_weight: float = 0.5
+    both_halves: bool = True
     contrast_weight: float = 0.5
     contrast_px: float = 3.0
     silhouette_margin_px: float = 4.0
@@ -96,6 +109,9 @@ class EstimatorOptions:
     region_weight: float = 0.85
     region_power: float = 1.0
     continuation_weight: float = 0.5
+    structure_px: float = 2.5
+    background_px: int = 12
+    background_agreement: float = 0.5
     tophat_window: float = 4e-3
     end_margin: float = 1.5e-3
     top_margin: float = 1.5e-3
@@ -108,6 +124,10 @@ class EstimatorOptions:
                 raise InputError(f"`{name}` must be > 0, got {getattr(self, name)}")
         if not 8 <= self.generators <= 2048:
             raise InputError(f"`generators` must be 8 to 2048, got {self.generators}")
+        if not 0 < self.background_agreement <= 1:
+            raise InputError(f"`background_agreement` must be in (0, 1], got {self.background_agreement}")
+        if not (isinstance(self.background_px, int) and self.background_px >= 0):
+            raise InputError(f"`background_px` must be an int >= 0, got {self.background_px!r}")
         if not 0 <= self.region_weight <= 1:
             raise InputError(f"`region_weight` must be in [0, 1], got {self.region_weight}")
         if self.height_range is not None:
@@ -118,6 +138,6 @@ class EstimatorOptions:
             if not (0.0 <= lo < hi and hi < float("inf")):
                 raise InputError(f"`height_range` must satisfy 0 <= low < high, got {self.height_range!r}")
             object.__setattr__(self, "height_range", (lo, hi))
-        for name in ("back_weight", "contrast_weight", "contrast_px", "silhouette_margin_px", "tophat_window", "end_margin", "top_margin"):
+        for name in ("back_weight", "contrast_weight", "contrast_px", "silhouette_margin_px", "structure_px", "tophat_window", "end_margin", "top_margin"):
             if not getattr(self, name) >= 0:
                 raise InputError(f"`{name}` must be >= 0, got {getattr(self, name)}")

@@ -27,6 +27,10 @@ class Region:
     behind_fraction : float
         Share of the visible silhouette through which a farther container is seen: its edges
         and its liquid show through this one and can pass for this one's.
+    beside : (y1 - y0, x1 - x0) bool array or None
+        Background next to the container: a band ``beside_px`` wide, ``margin_px`` off its
+        outline, on no other container. What the container's air-filled part lets through looks
+        like it, row by row (two thin walls barely deflect or dim the rays); liquid changes it.
     """
 
     box: tuple
@@ -34,6 +38,7 @@ class Region:
     usable: np.ndarray
     visible_fraction: float
     behind_fraction: float = 0.0
+    beside: np.ndarray | None = None
 
     def visible(self, xy_in_image: np.ndarray) -> np.ndarray:
         """Bool per point (last axis 2): inside ``usable``."""
@@ -48,16 +53,21 @@ class Region:
         return out
 
 
-def region(camera, camera_from_container, container, occluders=(), margin_px: float = 4.0, pad_px: int = 8, behind=()):
+def region(camera, camera_from_container, container, occluders=(), margin_px: float = 4.0, pad_px: int = 8, behind=(),
+           beside_px: int = 0):
     """The `Region` of a posed container, or None if its outline misses the image.
 
-    ``occluders`` are ``(M, 2)`` outline polygons of nearer containers, ``behind`` of farther ones.
+    ``occluders`` are ``(M, 2)`` outline polygons of nearer containers, ``behind`` of farther ones;
+    ``beside_px > 0`` also builds `Region.beside` (the crop is padded to hold it).
     """
     import cv2
 
     poly = silhouette_polygon(camera, camera_from_container, container)
     if len(poly) < 3:
         return None
+    k = int(np.ceil(margin_px))
+    if beside_px > 0:
+        pad_px = max(pad_px, k + beside_px + 1)
     x0 = int(max(0, np.floor(poly[:, 0].min()) - pad_px))
     y0 = int(max(0, np.floor(poly[:, 1].min()) - pad_px))
     x1 = int(min(camera.width, np.ceil(poly[:, 0].max()) + pad_px + 1))
@@ -80,11 +90,64 @@ def region(camera, camera_from_container, container, occluders=(), margin_px: fl
     for occ in occluders:
         if len(occ) >= 3:
             mask &= ~fill(np.asarray(occ, dtype=np.float64))
-    k = int(np.ceil(margin_px))
     usable = cv2.erode(mask.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)).astype(bool) if k > 0 else mask
     seen_through = np.zeros(shape, dtype=bool)
     for b in behind:
         if len(b) >= 3:
             seen_through |= fill(np.asarray(b, dtype=np.float64))
     n_vis = max(1, int(mask.sum()))
-    return Region((x0, y0, x1, y1), mask, usable, float(mask.sum() / n_own), float((seen_through & mask).sum() / n_vis))
+    beside = None
+    if beside_px > 0:
+        def disk(r):
+            return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+        near = cv2.dilate(own.astype(np.uint8), disk(k)).astype(bool)
+        far = cv2.dilate(own.astype(np.uint8), disk(k + beside_px)).astype(bool)
+        beside = far & ~near
+        for o in (*occluders, *behind):
+            if len(o) >= 3:
+                beside &= ~fill(np.asarray(o, dtype=np.float64))
+    return Region((x0, y0, x1, y1), mask, usable, float(mask.sum() / n_own), float((seen_through & mask).sum() / n_vis),
+                  beside)
+
+
+def structure_mask(camera, camera_from_container, container, box, half_width_px: float, n: int = 96) -> np.ndarray:
+    """Crop pixels within ``half_width_px`` of the container's own rim and bottom edges.
+
+    The rim (inner and outer top edge) and the bottom corner (inner and outer) are edges of every
+    container, full or empty, and through a transparent container both their front and back
+    halves are seen. A level hypothesis whose curve runs along one of them (at low elevation the
+    back half of a level some millimetres below the brim lies on the front of the rim) would
+    score the container instead of the liquid. The edges are built in the container's own
+    frame: they do not depend on gravity.
+    """
+    import cv2
+
+    from ..camera import project_points
+    from ..container.model import UPRIGHT
+
+    x0, y0, x1, y1 = box
+    top = container.max_height(UPRIGHT)
+    eps = 1e-4
+    P, N = container.wall_points(np.array([eps, max(eps, top - eps)]), UPRIGHT, n)
+    rings = [P[0], P[1]]
+    w = container.wall_thickness
+    if w and np.all(np.isfinite(N)):
+        outer = P + w * N
+        outer_bottom = outer[0].copy()
+        outer_bottom[:, 2] = 0.0
+        rings += [outer_bottom, outer[1]]
+    T = camera_from_container
+    m = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    thick = max(1, int(round(2 * half_width_px)))
+    for ring in rings:
+        ok = np.all(np.isfinite(ring), axis=1)
+        if ok.sum() < 3:
+            continue
+        Pc = ring[ok] @ T[:3, :3].T + T[:3, 3]
+        if np.any(Pc[:, 2] <= 0):
+            continue
+        xy = project_points(camera.K, camera.dist, Pc) - [x0, y0]
+        pts = np.round(xy * 16).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(m, [pts], True, 1, thickness=thick, lineType=cv2.LINE_8, shift=4)
+    return m.astype(bool)

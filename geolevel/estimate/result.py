@@ -49,8 +49,11 @@ class LevelEstimate:
         ``(height m, score)`` of the level hypotheses, for diagnostics.
     diagnostics : dict
         Evidence behind the confidence: ``peak_ratio`` (second-best level's score over the
-        best's), ``region_support`` (the region split's weight at the level, 0..1),
-        ``visible_points``, ``edge_prominence`` (edge score over its median), ``snr``.
+        best's), ``region_support`` (the region split's weight at the level, 0..1) and
+        ``region_split`` (its unnormalised value), ``visible_points``, ``coverage``,
+        ``behind_fraction``, ``continuation``, ``edge_prominence`` (edge score over its median),
+        ``snr`` (the level's prominence in MADs of the profile); with the background check,
+        ``delta_e_liquid``, ``delta_e_air`` and ``background_agreement`` (`background`).
     """
 
     status: str

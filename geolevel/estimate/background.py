@@ -1,0 +1,106 @@
+"""The background check: above the level a container lets the background through unchanged.
+
+Two thin walls barely deflect or dim the rays through an air-filled part, so, row by row, it
+looks like the background just beside the container; liquid changes that (a tint absorbs, a
+filled round wall acts as a lens). A reported level whose "air" differs from the background as
+much as its "liquid" does is doubtful: the part above may be liquid too (a brimful container
+read low), or the part below may be air (an empty container, or a background edge read as the
+line).
+
+Examples
+--------
+>>> lab = np.zeros((40, 30, 3), np.float32); lab[..., 0] = 60.0
+>>> lab[25:, 10:20, 1] = 30.0                   # a tint in the lower part of the container
+>>> usable = np.zeros((40, 30), bool); usable[5:38, 10:20] = True
+>>> beside = np.zeros((40, 30), bool); beside[:, 2:6] = beside[:, 24:28] = True
+>>> env = np.full(30, np.nan); env[10:20] = 25.0  # the level's top row per column
+>>> chk = background_check(lab, beside, usable, env)
+>>> round(chk.delta_e_liquid, 1), round(chk.delta_e_air, 1), round(chk.agreement, 2)
+(30.0, 0.0, 1.0)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Delta E (CIELAB) below which two colours count as the same under sensor noise: the contrast
+#: the check asks of the liquid is taken as at least this.
+DELTA_E_FLOOR = 5.0
+#: Fewest pixels of the background beside a row for it to give that row's background.
+MIN_BESIDE_PER_ROW = 3
+#: Fewest pixels in each of the air and liquid parts for a check.
+MIN_PART_PIXELS = 20
+
+
+@dataclass(frozen=True)
+class BackgroundCheck:
+    """How the parts above and below a level compare with the background beside the container.
+
+    Attributes
+    ----------
+    delta_e_liquid, delta_e_air : float
+        Median Delta E between the pixels below (above) the level and the background beside
+        them on the same image row.
+    agreement : float
+        In [0, 1]: ``(dE_liquid - dE_air) / max(dE_liquid, DELTA_E_FLOOR)``; 1 when the air
+        looks like the background and the liquid does not, 0 when the air differs as much.
+    """
+
+    delta_e_liquid: float
+    delta_e_air: float
+    agreement: float
+
+
+def row_background(lab: np.ndarray, beside: np.ndarray) -> np.ndarray | None:
+    """``(h, 3)`` median colour of the background beside the container on each crop row.
+
+    Rows with too few beside pixels take the nearest rows' values (linear interpolation);
+    None when no row has enough.
+    """
+    rows = np.flatnonzero(beside.sum(axis=1) >= MIN_BESIDE_PER_ROW)
+    if len(rows) == 0:
+        return None
+    med = np.stack([np.median(lab[r][beside[r]], axis=0) for r in rows])
+    every = np.arange(lab.shape[0])
+    return np.stack([np.interp(every, rows, med[:, c]) for c in range(lab.shape[2])], axis=1)
+
+
+def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarray, envelope: np.ndarray) -> BackgroundCheck | None:
+    """Compare the parts of the container above and below a level with the background beside it.
+
+    Parameters
+    ----------
+    lab : (h, w, 3) float array
+        The crop in CIELAB.
+    beside : (h, w) bool array or None
+        Background pixels next to the container (`Region.beside`).
+    usable : (h, w) bool array
+        The container's own pixels that count.
+    envelope : (w,) float array
+        Per crop column, the row of the top of the liquid region (NaN where the level does not
+        cover the column; see `upper_envelopes`).
+
+    Returns
+    -------
+    BackgroundCheck or None
+        None when there is no background beside, or either part has too few pixels.
+    """
+    if beside is None:
+        return None
+    bg = row_background(lab, beside)
+    if bg is None:
+        return None
+    cols = np.isfinite(envelope)
+    rows = np.arange(lab.shape[0], dtype=np.float64)[:, None]
+    top = np.where(cols, envelope, np.nan)[None, :]
+    with np.errstate(invalid="ignore"):
+        liquid = usable & cols[None, :] & (rows >= top)
+        air = usable & cols[None, :] & (rows < top)
+    if liquid.sum() < MIN_PART_PIXELS or air.sum() < MIN_PART_PIXELS:
+        return None
+    d = np.linalg.norm(lab - bg[:, None, :].astype(lab.dtype), axis=2)
+    d_liq, d_air = float(np.median(d[liquid])), float(np.median(d[air]))
+    agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
+    return BackgroundCheck(d_liq, d_air, agree)

@@ -1,0 +1,57 @@
+"""Tests of geolevel.estimate.background: the part above a level against the background beside it."""
+
+import numpy as np
+import pytest
+
+from geolevel.estimate.background import DELTA_E_FLOOR, background_check, row_background
+
+
+def _scene(air_tint=0.0, liquid_tint=30.0, level_row=25):
+    """A 40x30 crop: background rows vary in lightness (a table's horizon); the container spans
+    columns 10-19 and its liquid (tinted along a*) starts at ``level_row``."""
+    lab = np.zeros((40, 30, 3), np.float32)
+    lab[..., 0] = np.linspace(40.0, 80.0, 40)[:, None]  # lightness changes down the image
+    lab[:level_row, 10:20, 1] += air_tint
+    lab[level_row:, 10:20, 1] += liquid_tint
+    usable = np.zeros((40, 30), bool)
+    usable[3:38, 11:19] = True
+    beside = np.zeros((40, 30), bool)
+    beside[:, 2:7] = beside[:, 23:28] = True
+    env = np.full(30, np.nan)
+    env[10:20] = level_row
+    return lab, beside, usable, env
+
+
+def test_air_like_the_background_agrees():
+    chk = background_check(*_scene())
+    assert chk.delta_e_air == pytest.approx(0.0, abs=1e-4)
+    assert chk.delta_e_liquid == pytest.approx(30.0, abs=1e-4)
+    assert chk.agreement == pytest.approx(1.0)
+
+
+def test_air_tinted_like_the_liquid_disagrees():
+    # A brimful container read low: what the level calls air is liquid as well.
+    chk = background_check(*_scene(air_tint=30.0))
+    assert chk.agreement == pytest.approx(0.0)
+
+
+def test_faint_differences_do_not_make_agreement():
+    # A clear liquid or an empty container: both parts within noise of the background.
+    chk = background_check(*_scene(air_tint=0.5, liquid_tint=2.0))
+    assert chk.agreement == pytest.approx((2.0 - 0.5) / DELTA_E_FLOOR, abs=1e-4)
+
+
+def test_row_background_follows_the_rows_and_fills_gaps():
+    lab, beside, _, _ = _scene()
+    beside[10:20] = False  # no background beside these rows (another object there)
+    bg = row_background(lab, beside)
+    np.testing.assert_allclose(bg[:, 0], lab[:, 0, 0], atol=1e-4)  # linear in rows: interpolation is exact
+    assert row_background(lab, np.zeros_like(beside)) is None
+
+
+def test_no_check_without_background_or_parts():
+    lab, beside, usable, env = _scene()
+    assert background_check(lab, None, usable, env) is None
+    assert background_check(lab, np.zeros_like(beside), usable, env) is None
+    assert background_check(lab, beside, usable, np.full(30, 2.0)) is None  # no air part
+    assert background_check(lab, beside, usable, np.full(30, np.nan)) is None  # level covers no column
