@@ -7,6 +7,12 @@ peak memory) and writes them as JSON. Figures for reports come from the held-out
 
     python benchmarks/bench_estimator.py data/fixtures --split val --json out/bench_fixtures.json
     python benchmarks/bench_estimator.py data/heldout --split test --json out/bench_heldout.json
+    python benchmarks/bench_estimator.py data/heldout --split test --ablate --workers 2
+
+``--ablate`` also runs the estimator with each part switched off in turn (the DTLD paper's
+ablation table: colour rectification, sub-step refinement, refraction, meniscus, region split,
+both halves, the container's own edges, the background check) and prints the same figures for
+each (accuracy only: latency is timed on the full estimator).
 """
 
 from __future__ import annotations
@@ -54,12 +60,49 @@ def breakdown(metrics_rows, key):
     return {k: {"median_mm": float(np.median(v)), "n": len(v)} for k, v in sorted(groups.items())}
 
 
+#: The estimator's parts, each as the options that switch it off.
+ABLATIONS = {
+    "colour rectification": {"rectify": False},
+    "sub-step refinement": {"subpixel": False},
+    "refraction": {"refraction": False},
+    "meniscus": {"meniscus": False},
+    "region split": {"region_weight": 0.0},
+    "both halves": {"both_halves": False},
+    "own rim/bottom edges ignored": {"structure_px": 0.0},
+    "background check": {"background_px": 0},
+}
+
+
+def _row(m):
+    e = m["height_abs_err_mm"]
+    return {"median_mm": e["median"], "p95_mm": e["p95"], "mape": m["mape"], "f1_50": m["cl"]["f1_50"], "mf1": m["cl"]["mf1"],
+            "estimated": m["estimated"], "confident_n": m["confident_n"], "confident_max_err_mm": m["confident_max_err_mm"]}
+
+
+def ablation(args, full_metrics) -> dict:
+    """Figures with each part of the estimator switched off, next to the full estimator's."""
+    rows = {"full estimator": _row(full_metrics)}
+    for label, change in ABLATIONS.items():
+        if args.limit is not None:
+            run = evaluate(Dataset(args.dataset), args.split, EstimatorOptions(**change), limit=args.limit)
+        else:
+            run = evaluate(Dataset(args.dataset), args.split, EstimatorOptions(**change), workers=args.workers)
+        rows["without " + label] = _row(run.metrics)
+    print(f"{'ablation':38s} {'median':>7s} {'p95':>6s} {'MAPE':>6s} {'F1@.5':>6s} {'mF1':>6s} {'est':>4s} {'conf':>4s} {'worst':>6s}")
+    for label, r in rows.items():
+        print(f"{label:38s} {r['median_mm']:7.2f} {r['p95_mm']:6.1f} {r['mape']:6.3f} {r['f1_50']:6.3f} {r['mf1']:6.3f} "
+              f"{r['estimated']:4d} {r['confident_n']:4d} {r['confident_max_err_mm']:6.1f}")
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("dataset")
     p.add_argument("--split", default="test")
     p.add_argument("--json", help="write the figures here")
     p.add_argument("--limit", type=int, help="only the first N images")
+    p.add_argument("--ablate", action="store_true", help="also each part switched off in turn")
+    p.add_argument("--workers", type=int, default=1, help="processes for the ablation runs (default 1)")
     args = p.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -88,6 +131,8 @@ def main(argv=None) -> int:
           f"import geolevel {out['import_geolevel_s'] * 1e3:.0f} ms")
     for key in ("by_container", "by_liquid", "by_lighting"):
         print(key + ": " + ", ".join(f"{k} {v['median_mm']:.2f} mm (n={v['n']})" for k, v in out[key].items()))
+    if args.ablate:
+        out["ablation"] = ablation(args, m)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1, default=float) + "\n")
