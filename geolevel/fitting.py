@@ -3,6 +3,10 @@
 A model class has ``from_estimate(data)`` returning a fitted model, or a falsy `FitFailure`
 carrying a message, and a ``residuals(data)`` method giving one distance per row of ``data``.
 `ransac` fits any such class: lines, ellipses, cubic Bezier curves, anything written to the protocol.
+A class may also offer ``sample_residuals(data, samples)``: the ``(T, N)`` residuals of the
+models fit to each of ``T`` minimal samples at once (inf where a sample gives no model), the
+same numbers as ``from_estimate`` then ``residuals`` one by one; `ransac` then scores all its
+trials in one go.
 
 Examples
 --------
@@ -142,6 +146,50 @@ class CubicBezierModel:
             return FitFailure("degenerate point set")
         return cls(ctrl)
 
+    @classmethod
+    def sample_residuals(cls, data, samples) -> np.ndarray:
+        """``(T, N)`` residuals of ``data`` to the curves through each row of ``samples`` ``(T, 4)``.
+
+        The batched form of ``from_estimate`` on 4 points (ordered along their principal
+        direction, chord-length parameters, exact interpolation) then ``residuals``; inf rows
+        where the 4 points give no curve.
+
+        Examples
+        --------
+        >>> t = np.linspace(0, 1, 12)
+        >>> pts = bezier_basis(t) @ np.array([[0.0, 0.0], [30.0, 20.0], [70.0, 20.0], [100.0, 0.0]])
+        >>> r = CubicBezierModel.sample_residuals(pts, np.array([[0, 4, 7, 11], [1, 2, 3, 5]]))
+        >>> one = CubicBezierModel.from_estimate(pts[[1, 2, 3, 5]]).residuals(pts)
+        >>> r.shape, bool(np.allclose(r[1], one))
+        ((2, 12), True)
+        """
+        p = np.asarray(data, dtype=np.float64)
+        S = p[np.asarray(samples)]  # (T, 4, 2)
+        c = S.mean(axis=1, keepdims=True)
+        _, sv, vt = np.linalg.svd(S - c, full_matrices=False)
+        d = vt[:, 0, :]
+        d = np.where(d[:, :1] >= 0, d, -d)
+        order = np.argsort(np.einsum("tkd,td->tk", S - c, d), axis=1, kind="stable")
+        S = np.take_along_axis(S, order[..., None], axis=1)
+        seg = np.linalg.norm(np.diff(S, axis=1), axis=2)
+        ok = (sv[:, 0] > 1e-9) & np.all(seg > 0, axis=1)
+        tt = np.concatenate([np.zeros((len(S), 1)), np.cumsum(seg, axis=1)], axis=1) / np.maximum(seg.sum(axis=1, keepdims=True), 1e-300)
+        k = np.arange(4)
+        B = _BERNSTEIN * tt[..., None] ** k * (1 - tt[..., None]) ** (3 - k)  # (T, 4, 4)
+        B = np.where(ok[:, None, None], B, np.eye(4))
+        ctrl = np.linalg.solve(B, S)  # (T, 4, 2)
+        ok &= np.all(np.isfinite(ctrl), axis=(1, 2))
+        poly = bezier_basis(np.linspace(0.0, 1.0, 33)) @ ctrl  # (T, 33, 2)
+        # Point-to-segment distances with x and y apart (a trailing axis of 2 reduces slowly).
+        ax, ay = poly[:, None, :-1, 0], poly[:, None, :-1, 1]  # (T, 1, 32)
+        dx, dy = poly[:, None, 1:, 0] - ax, poly[:, None, 1:, 1] - ay
+        L2 = np.maximum(dx * dx + dy * dy, 1e-30)
+        wx, wy = p[None, :, None, 0] - ax, p[None, :, None, 1] - ay  # (T, N, 32)
+        u = np.clip((wx * dx + wy * dy) / L2, 0.0, 1.0)
+        ex, ey = wx - u * dx, wy - u * dy
+        dist = np.sqrt((ex * ex + ey * ey).min(axis=2))
+        return np.where(ok[:, None], dist, np.inf)
+
     def points(self, n: int = 50) -> np.ndarray:
         """``(n, 2)`` points at uniform parameters (TCLD samples 50)."""
         return bezier_basis(np.linspace(0.0, 1.0, n)) @ self.control_points
@@ -153,12 +201,14 @@ class CubicBezierModel:
 
 
 def _polyline_distance(p, poly):
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    L2 = np.maximum((ab * ab).sum(axis=1), 1e-30)
-    t = np.clip(((p[:, None, :] - a[None]) * ab[None]).sum(axis=2) / L2, 0.0, 1.0)
-    q = a[None] + t[..., None] * ab[None]
-    return np.sqrt(((p[:, None, :] - q) ** 2).sum(axis=2).min(axis=1))
+    # x and y apart: a trailing axis of 2 reduces slowly.
+    ax, ay = poly[None, :-1, 0], poly[None, :-1, 1]
+    dx, dy = poly[None, 1:, 0] - ax, poly[None, 1:, 1] - ay
+    L2 = np.maximum(dx * dx + dy * dy, 1e-30)
+    wx, wy = p[:, None, 0] - ax, p[:, None, 1] - ay
+    t = np.clip((wx * dx + wy * dy) / L2, 0.0, 1.0)
+    ex, ey = wx - t * dx, wy - t * dy
+    return np.sqrt((ex * ex + ey * ey).min(axis=1))
 
 
 def _derivative(ctrl, t):
@@ -354,12 +404,18 @@ def ransac(data, model_class, *, min_samples: int, residual_threshold: float, ma
     gen = np.random.default_rng(rng)
     best, best_count, best_err = None, -1, np.inf
     trials = min(max_trials, comb(n, min_samples))
-    for _ in range(trials):
-        sample = gen.choice(n, size=min_samples, replace=False)
-        model = model_class.from_estimate(pts[sample])
-        if not model:
-            continue
-        res = model.residuals(pts)
+    samples = [gen.choice(n, size=min_samples, replace=False) for _ in range(trials)]
+    batch = model_class.sample_residuals(pts, np.array(samples)) if hasattr(model_class, "sample_residuals") else None
+    for t, sample in enumerate(samples):
+        if batch is not None:
+            res = batch[t]
+            if not np.all(np.isfinite(res)):
+                continue
+        else:
+            model = model_class.from_estimate(pts[sample])
+            if not model:
+                continue
+            res = model.residuals(pts)
         inl = res < residual_threshold
         count, err = int(inl.sum()), float(np.sum(np.minimum(res, residual_threshold) ** 2))
         if count > best_count or (count == best_count and err < best_err):

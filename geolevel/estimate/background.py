@@ -53,16 +53,35 @@ class BackgroundCheck:
     agreement: float
 
 
-def row_background(lab: np.ndarray, beside: np.ndarray) -> np.ndarray | None:
+def row_background(lab: np.ndarray, beside: np.ndarray, max_per_row: int = 64) -> np.ndarray | None:
     """``(h, 3)`` median colour of the background beside the container on each crop row.
 
-    Rows with too few beside pixels take the nearest rows' values (linear interpolation);
-    None when no row has enough.
+    A row with more than ``max_per_row`` beside pixels takes that many, evenly spaced. Rows with
+    too few take the nearest rows' values (linear interpolation); None when no row has enough.
+
+    Examples
+    --------
+    >>> lab = np.zeros((4, 10, 3), np.float32); lab[:, :, 0] = np.arange(10)
+    >>> beside = np.zeros((4, 10), bool); beside[:, [0, 1, 8]] = True; beside[2] = False
+    >>> row_background(lab, beside)[:, 0].tolist()
+    [1.0, 1.0, 1.0, 1.0]
     """
-    rows = np.flatnonzero(beside.sum(axis=1) >= MIN_BESIDE_PER_ROW)
+    count = beside.sum(axis=1)
+    rows = np.flatnonzero(count >= MIN_BESIDE_PER_ROW)
     if len(rows) == 0:
         return None
-    med = np.stack([np.median(lab[r][beside[r]], axis=0) for r in rows])
+    # Per row, the beside pixels' columns first (stable: left to right), then a strided pick.
+    order = np.argsort(~beside[rows], axis=1, kind="stable")
+    k = count[rows]
+    m = int(min(max_per_row, k.max()))
+    pick = np.floor((np.arange(m)[None, :] + 0.5) * np.maximum(k, m)[:, None] / m).astype(np.int64)
+    pick = np.minimum(pick, k[:, None] - 1)
+    valid = np.arange(m)[None, :] < k[:, None]
+    cols = np.take_along_axis(order, np.where(valid, pick, 0), axis=1)
+    vals = np.sort(np.where(valid[..., None], lab[rows[:, None], cols], np.inf), axis=1)  # (R, m, 3), padding last
+    n = np.minimum(k, m)
+    r = np.arange(len(rows))
+    med = 0.5 * (vals[r, (n - 1) // 2].astype(np.float64) + vals[r, n // 2])
     every = np.arange(lab.shape[0])
     return np.stack([np.interp(every, rows, med[:, c]) for c in range(lab.shape[2])], axis=1)
 
@@ -100,7 +119,10 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
         air = usable & cols[None, :] & (rows < top)
     if liquid.sum() < MIN_PART_PIXELS or air.sum() < MIN_PART_PIXELS:
         return None
-    d = np.linalg.norm(lab - bg[:, None, :].astype(lab.dtype), axis=2)
-    d_liq, d_air = float(np.median(d[liquid])), float(np.median(d[air]))
+    ys, xs = np.nonzero(liquid | air)
+    diff = lab[ys, xs] - bg[ys].astype(lab.dtype)
+    d = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2)
+    is_liq = liquid[ys, xs]
+    d_liq, d_air = float(np.median(d[is_liq])), float(np.median(d[~is_liq]))
     agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
     return BackgroundCheck(d_liq, d_air, agree)

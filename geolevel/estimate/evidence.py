@@ -108,9 +108,9 @@ def evidence(image: np.ndarray, box, mask: np.ndarray | None, rectified: bool = 
     ch = cv2.GaussianBlur(ch, (0, 0), SMOOTH_SIGMA_PX)
     gx = cv2.Sobel(ch, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ch, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    if gx.ndim == 2:
-        gx, gy = gx[..., None], gy[..., None]
-    tensor = [np.einsum("ijk,ijk->ij", a, b) for a, b in ((gx, gx), (gx, gy), (gy, gy))]
+    # Channel by channel on contiguous planes: a sum over a trailing axis of 3 is slow.
+    gxs, gys = (cv2.split(gx), cv2.split(gy)) if gx.ndim == 3 else ([gx], [gy])
+    tensor = [sum(u * v for u, v in zip(a, b)) for a, b in ((gxs, gxs), (gxs, gys), (gys, gys))]
     return Evidence(np.array([x0, y0]), ch, *tensor, lab=lab)
 
 

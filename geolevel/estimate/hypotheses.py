@@ -136,18 +136,31 @@ def upper_envelopes(curves: CurveSet, box) -> np.ndarray:
     x0, y0, x1, y1 = box
     w = x1 - x0
     J, n = curves.xy.shape[:2]
-    a = curves.xy - [x0, y0]
-    b = np.roll(a, -1, axis=1)
-    seg = np.abs(b - a)
-    steps = int(np.ceil(np.nanpercentile(seg, 95))) + 1 if np.any(np.isfinite(seg)) else 2
-    s = np.linspace(0.0, 1.0, min(max(steps, 2), 24))
-    pts = a[:, :, None, :] + s[None, None, :, None] * (b - a)[:, :, None, :]  # (J, n, S, 2)
-    pts = pts.reshape(J, -1, 2)
+    a = (curves.xy - [x0, y0]).reshape(-1, 2)
+    b = np.roll(curves.xy - [x0, y0], -1, axis=1).reshape(-1, 2)
+    seg_j = np.repeat(np.arange(J), n)
+    ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
+    a, b, seg_j = a[ok], b[ok], seg_j[ok]
     env = np.full((J, w), np.inf)
-    cols = np.round(pts[..., 0])
-    ok = np.isfinite(cols) & np.isfinite(pts[..., 1]) & (cols >= 0) & (cols < w)
-    jj = np.broadcast_to(np.arange(J)[:, None], cols.shape)[ok]
-    np.minimum.at(env, (jj, cols[ok].astype(np.int64)), pts[..., 1][ok])
+    if len(a) == 0:
+        return np.full((J, w), np.nan)
+    # Each segment meets the integer columns between its ends: one row per crossing, by linear
+    # interpolation (a segment within one column gives its upper end), then the top per column.
+    lo = np.ceil(np.minimum(a[:, 0], b[:, 0]))
+    hi = np.floor(np.maximum(a[:, 0], b[:, 0]))
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, w - 1)
+    count = np.maximum(hi - lo + 1, 0).astype(np.int64)
+    k = np.repeat(np.arange(len(a)), count)
+    col = lo[k] + (np.arange(len(k)) - np.repeat(np.cumsum(count) - count, count))
+    dx = b[k, 0] - a[k, 0]
+    f = np.where(np.abs(dx) > 1e-12, (col - a[k, 0]) / np.where(np.abs(dx) > 1e-12, dx, 1.0), 0.0)
+    row = np.where(np.abs(dx) > 1e-12, a[k, 1] + f * (b[k, 1] - a[k, 1]), np.minimum(a[k, 1], b[k, 1]))
+    np.minimum.at(env, (seg_j[k], col.astype(np.int64)), row)
+    # Segments inside one column (no crossing) still mark their column with their upper end.
+    inside = count == 0
+    c_in = np.round(0.5 * (a[inside, 0] + b[inside, 0]))
+    keep = (c_in >= 0) & (c_in < w)
+    np.minimum.at(env, (seg_j[inside][keep], c_in[keep].astype(np.int64)), np.minimum(a[inside, 1], b[inside, 1])[keep])
     return np.where(np.isfinite(env), env, np.nan)
 
 
@@ -161,16 +174,15 @@ def region_split_scores(ev: Evidence, heights, envelopes: np.ndarray, mask: np.n
     """
     J, w = envelopes.shape
     h_img = mask.shape[0]
-    rows = np.arange(h_img, dtype=np.float64)[:, None]
-    env = np.where(np.isfinite(envelopes), envelopes, np.inf)
+    finite = np.isfinite(envelopes)
     # Envelopes rise (smaller row) with the level: a pixel's first covering hypothesis is the
-    # number of hypotheses whose liquid top is still below it.
-    first = np.zeros((h_img, w), dtype=np.int64)
-    r = rows[:, 0]
-    for x in np.flatnonzero(np.isfinite(envelopes).any(axis=0)):
-        col = np.sort(env[:, x])  # ascending rows; monotone in j up to noise
-        first[:, x] = J - np.searchsorted(col, r, side="right")
-    covered_somewhere = np.isfinite(envelopes).any(axis=0)[None, :]
+    # number of hypotheses whose liquid top is still below it, J - #{j : env_j <= row}. For an
+    # integer row r, env <= r exactly when ceil(env) <= r: a histogram of ceil(env) per column,
+    # summed down the rows, counts them for every pixel at once.
+    top = np.clip(np.ceil(np.where(finite, envelopes, h_img)), 0, h_img).astype(np.int64)  # h_img: never
+    hist = np.bincount((top * w + np.arange(w)[None, :]).ravel(), minlength=(h_img + 1) * w).reshape(h_img + 1, w)
+    first = J - np.cumsum(hist[:h_img], axis=0)
+    covered_somewhere = finite.any(axis=0)[None, :]
     sel = mask & covered_somewhere & (first > 0) & (first < J)
     if sel.sum() < 20:
         return np.zeros(J)

@@ -98,12 +98,9 @@ def region(camera, camera_from_container, container, occluders=(), margin_px: fl
     n_vis = max(1, int(mask.sum()))
     beside = None
     if beside_px > 0:
-        def disk(r):
-            return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-
-        near = cv2.dilate(own.astype(np.uint8), disk(k)).astype(bool)
-        far = cv2.dilate(own.astype(np.uint8), disk(k + beside_px)).astype(bool)
-        beside = far & ~near
+        # Distance (px) of each pixel outside the outline to its nearest inside pixel.
+        d = cv2.distanceTransform((~own).astype(np.uint8), cv2.DIST_L2, 3)
+        beside = (d > k) & (d <= k + beside_px)
         for o in (*occluders, *behind):
             if len(o) >= 3:
                 beside &= ~fill(np.asarray(o, dtype=np.float64))
