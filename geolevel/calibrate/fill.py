@@ -587,6 +587,32 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     return FillSample(item.name, item.volume, z), ""
 
 
+def check_volumes(container: Container, images, volume_sigma: float) -> None:
+    """Refuse known volumes no entry of this outside could hold; accept the rest.
+
+    More than the entry's cavity holds is what a too-thick wall or bottom predicts, and is
+    evidence for the fit; more than its outer solid encloses (3 ``volume_sigma`` allowed) no wall
+    or bottom can explain: a typo or the wrong container.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> thick = cylinder("b", outer_radius=0.035, height=0.095, wall=0.008, bottom=0.02)
+    >>> item = FillImage("a.png", None, None, None, 230e-6)   # more than its 172 mL cavity
+    >>> check_volumes(thick, [item], 0.01)                    # accepted: the fit will widen it
+    >>> check_volumes(thick, [FillImage("b.png", None, None, None, 400e-6)], 0.01)
+    Traceback (most recent call last):
+        ...
+    geolevel.errors.InputError: b.png: `volume` 400.0 mL is more than the entry 'b' encloses even with no wall (365.6 mL outer volume)
+    """
+    outer = float(container.outer.volume) if hasattr(container.outer, "volume") else container.capacity()
+    for item in images:
+        as_scalar(f"{item.name}: volume", item.volume, nonnegative=True)
+        if item.volume > outer * (1 + 3 * volume_sigma):
+            raise InputError(f"{item.name}: `volume` {item.volume * ML_PER_M3:.1f} mL is more than the entry "
+                             f"{container.name!r} encloses even with no wall ({outer * ML_PER_M3:.1f} mL outer volume)")
+
+
 def calibrate_fill(container: Container, images, options: FillCalibrationOptions | None = None,
                    estimator_options=None) -> FillCalibration:
     """Calibrate an entry from images of the container holding known volumes.
@@ -628,11 +654,7 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     images = tuple(images)
     if not all(isinstance(i, FillImage) for i in images):
         raise InputError("`images` must be FillImage objects")
-    for item in images:
-        as_scalar(f"{item.name}: volume", item.volume, nonnegative=True)
-        if item.volume > container.capacity() * (1 + 3 * opt.volume_sigma):
-            raise InputError(f"{item.name}: `volume` {item.volume * ML_PER_M3:.1f} mL is more than the entry "
-                             f"{container.name!r} holds ({container.capacity() * ML_PER_M3:.1f} mL)")
+    check_volumes(container, images, opt.volume_sigma)
     current, first_before, cal, rounds = container, None, None, 0
     for _ in range(opt.rounds):
         samples, rejected = [], []

@@ -250,3 +250,15 @@ def test_a_cavity_the_entry_cannot_hold_keeps_a_physical_wall():
     cal = fit_fill(entry, samples_of(true, (0.02, 0.05, 0.08)), FillCalibrationOptions(parameters=("bottom", "wall")))
     assert cal.ok and cal.container.spec["wall"] >= 0.2 - 1e-9
     assert "physical minimum" in cal.reason
+
+
+def test_a_volume_above_a_wrong_entrys_cavity_is_evidence_not_an_error():
+    # The entry's wall and bottom are too thick: its cavity holds less than the image shows.
+    from geolevel.calibrate.fill import check_volumes
+
+    thick = wrong_entry()
+    over = FillImage("over.png", None, None, None, thick.capacity() * 1.1)
+    check_volumes(thick, [over], 0.01)
+    outside = FillImage("typo.png", None, None, None, thick.outer.volume * 1.2)
+    with pytest.raises(InputError, match="typo.png: `volume` .* encloses even with no wall"):
+        check_volumes(thick, [over, outside], 0.01)
