@@ -5,6 +5,14 @@ depth image, each container's box (from a detector, a marker or the user) as the
 guess of its position, and the model-based refinement of x, y and yaw on the table
 (`geolevel.pose.refine`). Each container gets a `PoseRefinement`, ``ok`` or with the reason.
 
+The refinement models containers standing or lying on the table. A round container leaning
+on something (tilted by some degrees) can still fit the standing model well enough to pass,
+with its pose 10-30 mm off and so a wrong level. The chain therefore also fits each round
+standing container tilted (`RefineOptions.tilt_probe_deg`); when that fit is clearly better
+supported, the container's status is ``"tilted"`` (no pose, with both supports in the reason)
+rather than a pose that is silently wrong. A tilt toward or away from the camera is not caught:
+foreshortened, it looks like a standing container some millimetres farther or nearer.
+
 Examples
 --------
 >>> import cv2
@@ -30,8 +38,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..transforms import rotation_about
 from .initial import pose_from_box
 from .refine import PoseRefinement, RefineOptions, refine_poses, search_evidence
+
+#: Status of a container whose outline fits a tilted container clearly better than a standing one.
+TILTED = "tilted"
 
 
 def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, options: RefineOptions | None = None) -> list:
@@ -53,7 +65,8 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     Returns
     -------
     list of PoseRefinement
-        In the order of ``containers``; "no_start" when a box's foot is above the horizon.
+        In the order of ``containers``; "no_start" when a box's foot is above the horizon,
+        `TILTED` when a round standing container fits better tilted (see the module docstring).
     """
     containers = list(containers)
     boxes = list(boxes)
@@ -91,7 +104,37 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
                 best[i] = fit
     for k, fit in zip(todo, best):
         out[k] = fit
+    opt = options or RefineOptions()
+    if opt.tilt_probe_deg > 0:
+        for k in todo:
+            if rests[k] == "standing" and _round_upright(containers[k], starts[k][0]) and out[k].ok:
+                out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt)
     return out
+
+
+#: Tilt directions of the probe (rad about the normal): 30 degrees apart, within the
+#: refinement's +-15 degree yaw search of any direction; a tilt is not the same turned by 180.
+TILT_STARTS = tuple(np.radians(np.arange(0.0, 360.0, 30.0)))
+
+
+def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, opt: RefineOptions) -> PoseRefinement:
+    """``upright``, or a `TILTED` refusal when the same box fits a tilted container clearly better."""
+    tilt = rotation_about([1.0, 0.0, 0.0], np.radians(opt.tilt_probe_deg))
+    starts = [p for p in (pose_from_box(box, camera, plane, container, rest=tilt, yaw=t) for t in TILT_STARTS) if p is not None]
+    if not starts:
+        return upright
+    evidence = search_evidence(image, camera, [container] * len(starts), plane, starts, opt)
+    best = None
+    for s in starts:  # one by one: in one call they would hide each other
+        [fit] = refine_poses(image, camera, [container], plane, [s], opt, evidence=evidence)
+        if fit.ok and (best is None or fit.support > best.support):
+            best = fit
+    if best is None or best.support <= upright.support + opt.tilt_margin:
+        return upright
+    return PoseRefinement(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
+                                  f"standing one (support {best.support:+.0%} vs {upright.support:+.0%}): poses are refined for "
+                                  "standing and lying containers only; give a tilted one its pose from a marker or a pose file",
+                          support=upright.support, inlier_fraction=upright.inlier_fraction)
 
 
 #: Yaw starts (rad) for containers whose yaw matters: 30 degrees apart, so one is within the

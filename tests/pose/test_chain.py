@@ -8,6 +8,7 @@ from geolevel.container import box, cylinder
 from geolevel.errors import InputError
 from geolevel.pose import Plane, pose_from_position
 from geolevel.pose.chain import pose_errors, poses_from_boxes
+from geolevel.pose.refine import RefineOptions
 from geolevel.transforms import rotation_about
 
 CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
@@ -71,3 +72,26 @@ def test_pose_errors_know_the_symmetries():
     assert pose_errors(flip, G, flask) == pytest.approx((0.0, 0.0), abs=1e-9)
     flip[2, 3] = 0.05
     assert pose_errors(flip, G, tray)[1] == pytest.approx(np.pi)          # an open box is not the same upside down
+
+
+def test_a_tilted_container_is_refused_not_posed_as_standing():
+    # Leaning 5 degrees sideways: the standing model still fits well enough to pass, 3 mm off;
+    # the tilt probe finds the tilted outline clearly better supported and says so.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(5.0)))
+    img, boxes = _draw([beaker], [truth])
+    [standing] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(tilt_probe_deg=0.0))
+    assert standing.ok  # what the chain gave before the probe: a pose, silently off
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
+    assert fit.status == "tilted" and not fit.ok and fit.camera_from_container is None
+    assert "tilted by about 10 degrees" in fit.reason and "marker" in fit.reason
+
+
+def test_a_standing_container_passes_the_tilt_probe():
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.01, 0.45], TABLE, beaker)
+    img, boxes = _draw([beaker], [truth])
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
+    assert fit.ok, fit.reason
+    [off] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(tilt_probe_deg=0.0))
+    assert off.ok and np.allclose(off.camera_from_container, fit.camera_from_container)
