@@ -340,6 +340,71 @@ class EllipseModel:
             return FitFailure("degenerate point set")
         return cls(C)
 
+    @classmethod
+    def sample_residuals(cls, data, samples) -> np.ndarray:
+        """``(T, N)`` residuals of ``data`` to the ellipses through each row of ``samples`` ``(T, 5)``.
+
+        The batched form of ``from_estimate`` on 5 points then ``residuals``; inf rows where the
+        points give no ellipse.
+
+        Examples
+        --------
+        >>> t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+        >>> pts = np.stack([50 + 30 * np.cos(t), 40 + 10 * np.sin(t)], axis=1)
+        >>> r = EllipseModel.sample_residuals(pts, np.array([[0, 2, 5, 7, 9], [0, 1, 2, 3, 4]]))
+        >>> bool(np.allclose(r[0], EllipseModel.from_estimate(pts[[0, 2, 5, 7, 9]]).residuals(pts))), r.shape
+        (True, (2, 12))
+        """
+        p = np.asarray(data, dtype=np.float64)
+        P = p[np.asarray(samples)]  # (T, 5, 2)
+        nT = len(P)
+        m = P.mean(axis=1)
+        s = np.sqrt(((P - m[:, None]) ** 2).sum(axis=2).mean(axis=1))
+        ok = s > 0
+        s_safe = np.where(ok, s, 1.0)
+        q = (P - m[:, None]) / s_safe[:, None, None]
+        x, y = q[..., 0], q[..., 1]
+        D1 = np.stack([x * x, x * y, y * y], axis=2)
+        D2 = np.stack([x, y, np.ones_like(x)], axis=2)
+        S1 = np.einsum("tki,tkj->tij", D1, D1)
+        S2 = np.einsum("tki,tkj->tij", D1, D2)
+        S3 = np.einsum("tki,tkj->tij", D2, D2)
+        ok &= np.abs(np.linalg.det(S3)) > 1e-300
+        S3 = np.where(ok[:, None, None], S3, np.eye(3))
+        Tm = -np.linalg.solve(S3, np.transpose(S2, (0, 2, 1)))
+        M = S1 + S2 @ Tm
+        M = np.stack([M[:, 2] / 2, -M[:, 1], M[:, 0] / 2], axis=1)
+        ok &= np.all(np.isfinite(M), axis=(1, 2))
+        M = np.where(ok[:, None, None], M, np.eye(3))
+        w, v = np.linalg.eig(M)
+        v = np.real(v)
+        cond = 4 * v[:, 0, :] * v[:, 2, :] - v[:, 1, :] ** 2  # (T, 3) per eigenvector
+        score = np.where(cond > 0, np.abs(np.real(w)), np.inf)
+        ok &= np.isfinite(score).any(axis=1)
+        pick = np.argmin(score, axis=1)
+        a1 = v[np.arange(nT), :, pick]  # (T, 3)
+        def_ = np.einsum("tij,tj->ti", Tm, a1)
+        a, b, c = a1[:, 0], a1[:, 1], a1[:, 2]
+        d, e, f = def_[:, 0], def_[:, 1], def_[:, 2]
+        Cn = np.stack([np.stack([a, b / 2, d / 2], 1), np.stack([b / 2, c, e / 2], 1), np.stack([d / 2, e / 2, f], 1)], 1)
+        H = np.zeros((nT, 3, 3))
+        H[:, 0, 0] = H[:, 1, 1] = 1 / s_safe
+        H[:, 0, 2], H[:, 1, 2], H[:, 2, 2] = -m[:, 0] / s_safe, -m[:, 1] / s_safe, 1.0
+        C = np.transpose(H, (0, 2, 1)) @ Cn @ H
+        C = C / np.maximum(np.linalg.norm(C, axis=(1, 2)), 1e-300)[:, None, None]
+        A = C[:, :2, :2]
+        ok &= np.linalg.det(A) > 0
+        A = np.where(ok[:, None, None], A, np.eye(2))
+        centre = np.linalg.solve(A, -C[:, :2, 2:3])[..., 0]
+        ch = np.concatenate([centre, np.ones((nT, 1))], axis=1)
+        flip = np.einsum("ti,tij,tj->t", ch, C, ch) > 0
+        C = np.where(flip[:, None, None], -C, C)
+        ok &= np.all(np.isfinite(C), axis=(1, 2))
+        X = np.concatenate([p, np.ones((len(p), 1))], axis=1)  # (N, 3)
+        g = np.einsum("ni,tij->tnj", X, C)
+        r = np.abs((g * X[None]).sum(axis=2)) / (2 * np.hypot(g[..., 0], g[..., 1]) + 1e-300)
+        return np.where(ok[:, None], r, np.inf)
+
     @property
     def center(self) -> np.ndarray:
         """``(2,)`` the ellipse's centre (px)."""
