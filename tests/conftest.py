@@ -160,3 +160,38 @@ def written(tmp_path, rng):
     root = tmp_path / "ds"
     containers, truth = write_dataset(root, rng)
     return root, containers, truth
+
+
+def draw_liquid(camera, container, camera_from_container, h, rng, tint=(60, -20, -30), meniscus=True, up_in_container=(0.0, 0.0, 1.0)):
+    """A textured background with a tinted liquid at flat level ``h`` (m) in a posed container.
+
+    Its body below the seen contact line is tinted fully, its surface seen from above inside
+    the contact curve half as much: both halves of the curve are step edges.
+    """
+    import cv2
+
+    from geolevel.estimate import EstimatorOptions
+    from geolevel.estimate.hypotheses import project_curves
+
+    W, H = camera.width, camera.height
+    img = rng.integers(90, 150, size=(H, W, 3)).astype(np.float32)
+    img = cv2.GaussianBlur(img, (0, 0), 2.0)
+    opt = EstimatorOptions(meniscus=meniscus)
+    up = np.asarray(up_in_container, dtype=np.float64)
+    curves = project_curves(camera, camera_from_container, container, np.array([h]), up, opt)
+    xy, front = curves.xy[0], curves.front[0]
+    ok = np.all(np.isfinite(xy), axis=1)
+    bottom = project_curves(camera, camera_from_container, container, np.array([0.0005]), up, opt).xy[0]
+    fr = xy[ok & front]
+    fr = fr[np.argsort(fr[:, 0])]
+    bt = bottom[np.all(np.isfinite(bottom), axis=1)]
+    bt = bt[np.argsort(-bt[:, 0])]
+    ring = xy[ok]
+    ring = ring[np.argsort(np.arctan2(*(ring - ring.mean(0)).T))]
+    body = np.zeros((H, W), np.float32)
+    cv2.fillPoly(body, [np.round(np.vstack([fr, bt]) * 16).astype(np.int32)], 1.0, lineType=cv2.LINE_8, shift=4)
+    surface = np.zeros((H, W), np.float32)
+    cv2.fillPoly(surface, [np.round(ring * 16).astype(np.int32)], 0.5, lineType=cv2.LINE_8, shift=4)
+    soft = cv2.GaussianBlur(np.maximum(body, surface), (0, 0), 0.7)[..., None]
+    img = img + soft * np.asarray(tint, np.float32)
+    return np.clip(img, 0, 255).astype(np.uint8)

@@ -40,8 +40,9 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     projection of that contact line's front point (`geolevel.glasses.model.spill_keypoints`).
     ``options`` are the estimator's (`geolevel.estimate.options.EstimatorOptions`); by default its
     own with `REFINE_TOP_MARGIN`. The liquid's status is `WEAK` below
-    `WEAK_CONTACT_LINE_CONFIDENCE`. Kept unchanged (``diagnostics["level_source"] == "keypoints"``) when that estimator has no
-    level to give; its status and reason are in ``diagnostics["contact_line"]``. The bottom
+    `WEAK_CONTACT_LINE_CONFIDENCE`. The keypoint level is kept (``diagnostics["level_source"] == "keypoints"``)
+    when that estimator has no level to give, its status then `WEAK`; the estimator's status and
+    reason are in ``diagnostics["contact_line"]``. The bottom
     thickness stays an assumption either way (``quantity_status["bottom"]``).
 
     Examples
@@ -69,6 +70,13 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     diag["refine_ms"] = (time.perf_counter() - t0) * 1e3
     if not lv.ok:
         diag["level_source"] = "keypoints"
+        if est.quantity_status.get("liquid") != R.NOT_SEEN:
+            # The fluid keypoint alone: a single image point, which the estimator that reads the
+            # whole line did not confirm; on rendered glasses it is often another edge.
+            qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
+            qs["liquid"] = R.WEAK
+            qr["liquid"] = f"fluid keypoint only: the contact-line estimator found no level ({lv.status}: {lv.reason})"
+            return replace(est, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
         return replace(est, diagnostics=diag)
     diag["level_source"] = "contact_line"
     diag["keypoint_liquid_height"] = est.liquid_height

@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import draw_liquid
 
 from geolevel import Camera
 from geolevel.container import cylinder
 from geolevel.errors import DTypeError, InputError
 from geolevel.estimate import EstimatorOptions, estimate_level, estimate_levels
-from geolevel.estimate.hypotheses import project_curves
 from geolevel.transforms import invert, look_at
 
 CAM = Camera.from_intrinsics(700, 700, 319.5, 239.5, 640, 480)
@@ -23,32 +23,7 @@ def _pose(elev_deg=25.0, dist=0.35, target_z=0.045):
 
 
 def _liquid_image(container, T, h, rng, tint=(60, -20, -30), draw_meniscus=True):
-    """A textured background with the liquid tinted: its body below the seen contact line, and
-    less its surface seen from above inside the contact curve: both halves are step edges."""
-    import cv2
-
-    img = rng.integers(90, 150, size=(480, 640, 3)).astype(np.float32)
-    img = cv2.GaussianBlur(img, (0, 0), 2.0)
-    opt = EstimatorOptions(meniscus=draw_meniscus)
-    up = np.array([0.0, 0, 1])
-    curves = project_curves(CAM, T, container, np.array([h]), up, opt)
-    xy, front = curves.xy[0], curves.front[0]
-    ok = np.all(np.isfinite(xy), axis=1)
-    bottom = project_curves(CAM, T, container, np.array([0.0005]), up, opt).xy[0]
-    fr = xy[ok & front]
-    fr = fr[np.argsort(fr[:, 0])]
-    bt = bottom[np.all(np.isfinite(bottom), axis=1)]
-    bt = bt[np.argsort(-bt[:, 0])]
-    ring = xy[ok]
-    ring = ring[np.argsort(np.arctan2(*(ring - ring.mean(0)).T))]
-    # The body seen through the wall is tinted fully, the surface seen from above half as much.
-    body = np.zeros((480, 640), np.float32)
-    cv2.fillPoly(body, [np.round(np.vstack([fr, bt]) * 16).astype(np.int32)], 1.0, lineType=cv2.LINE_8, shift=4)
-    surface = np.zeros((480, 640), np.float32)
-    cv2.fillPoly(surface, [np.round(ring * 16).astype(np.int32)], 0.5, lineType=cv2.LINE_8, shift=4)
-    soft = cv2.GaussianBlur(np.maximum(body, surface), (0, 0), 0.7)[..., None]
-    img = img + soft * np.asarray(tint, np.float32)
-    return np.clip(img, 0, 255).astype(np.uint8)
+    return draw_liquid(CAM, container, T, h, rng, tint=tint, meniscus=draw_meniscus)
 
 
 @pytest.mark.parametrize("h", [0.02, 0.045, 0.07])

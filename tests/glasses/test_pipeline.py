@@ -1,0 +1,63 @@
+"""Tests of geolevel.glasses.pipeline: the lifted glass's level from the contact-line estimator."""
+
+import numpy as np
+import pytest
+from conftest import draw_liquid
+
+from geolevel import Camera
+from geolevel.glasses import result as R
+from geolevel.glasses.evidence import GlassEvidence
+from geolevel.glasses.lifting import glass_keypoints, glass_pose, lift_glass
+from geolevel.glasses.model import outline_points
+from geolevel.glasses.pipeline import estimate_glass, refine_with_contact_line
+from geolevel.pose import Plane
+
+CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+TABLE = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.3)
+R0, R1, HEIGHT = 0.03, 0.04, 0.11
+
+
+def _lifted(z_contact):
+    """A glass lifted from exact keypoints and outline points, and its true pose."""
+    T = glass_pose(TABLE, 0.02, 0.45)
+    xy = glass_keypoints(CAM, T, R0, R1, HEIGHT, z_contact)
+    rim, base, sides = outline_points(CAM, T, R0, R1, HEIGHT)
+    est = lift_glass(GlassEvidence(xy, rim_points=rim, base_points=base, side_points=sides), CAM, TABLE)
+    assert est.ok, est.reason
+    return est, T
+
+
+def test_the_contact_line_gives_the_level_of_a_drawn_liquid():
+    est, _ = _lifted(0.06)
+    glass = est.to_container()
+    h = 0.045  # above the (assumed) inner bottom of the lifted glass
+    img = draw_liquid(CAM, glass, est.camera_from_container, h, np.random.default_rng(3))
+    out = refine_with_contact_line(img, CAM, TABLE, est)
+    assert out.diagnostics["level_source"] == "contact_line"
+    assert out.liquid_height == pytest.approx(h, abs=0.5e-3)
+    assert out.volume == pytest.approx(glass.volume(out.liquid_height))
+    assert out.quantity_status["liquid"] in (R.FITTED, R.WEAK)
+
+
+def test_no_line_keeps_the_keypoint_level_but_calls_it_weak():
+    est, _ = _lifted(0.06)
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    out = refine_with_contact_line(blank, CAM, TABLE, est)
+    assert out.diagnostics["level_source"] == "keypoints"
+    assert out.liquid_height == est.liquid_height
+    assert out.quantity_status["liquid"] == R.WEAK
+    assert out.quantity_reason["liquid"].startswith("fluid keypoint only: the contact-line estimator found no level (no_edge")
+    assert out.diagnostics["contact_line"]["status"] == "no_edge"
+
+
+def test_a_failed_lift_passes_through():
+    from geolevel.glasses.result import failure
+
+    bad = failure("no_glass", "nothing there")
+    assert refine_with_contact_line(None, CAM, TABLE, bad) is bad
+
+
+def test_estimate_glass_refuses_an_empty_region():
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    out = estimate_glass(blank, CAM, TABLE, [200, 100, 150, 250])
+    assert out.status == R.NO_GLASS and not out.ok
