@@ -13,6 +13,12 @@ supported, the container's status is ``"tilted"`` (no pose, with both supports i
 rather than a pose that is silently wrong. A tilt toward or away from the camera is not caught:
 foreshortened, it looks like a standing container some millimetres farther or nearer.
 
+Likewise a box (a T-flask) fitted from several yaw starts: when a distinct pose (one whose
+outline overlaps the best one's by less than `SAME_OUTLINE_IOU`: another place or another turn
+that is not a symmetry of the shape) is supported nearly as well as the best
+(`RefineOptions.support_margin`), the image does not tell them apart and the status is
+``"ambiguous"``.
+
 Examples
 --------
 >>> import cv2
@@ -44,6 +50,10 @@ from .refine import PoseRefinement, RefineOptions, refine_poses, search_evidence
 
 #: Status of a container whose outline fits a tilted container clearly better than a standing one.
 TILTED = "tilted"
+#: Status of a box whose outline two distinct poses fit about equally well.
+AMBIGUOUS = "ambiguous"
+#: Two fits are the same pose for the image when their outlines overlap this much (IoU).
+SAME_OUTLINE_IOU = 0.9
 
 
 def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, options: RefineOptions | None = None) -> list:
@@ -66,7 +76,8 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     -------
     list of PoseRefinement
         In the order of ``containers``; "no_start" when a box's foot is above the horizon,
-        `TILTED` when a round standing container fits better tilted (see the module docstring).
+        `TILTED` when a round standing container fits better tilted, `AMBIGUOUS` when two
+        distinct poses of a box fit about equally well (see the module docstring).
     """
     containers = list(containers)
     boxes = list(boxes)
@@ -97,19 +108,62 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     best = [None] * len(todo)
     # One edge map for all starts: they search about the same regions of the same image.
     evidence = search_evidence(image, camera, chosen * n_turns, plane, [starts[k][j] for j in range(n_turns) for k in todo], options)
+    every = [[] for _ in todo]
     for j in range(n_turns):
         fits = refine_poses(image, camera, chosen, plane, [starts[k][j] for k in todo], options, evidence=evidence)
         for i, fit in enumerate(fits):
+            every[i].append(fit)
             if best[i] is None or _better(fit, best[i]):
                 best[i] = fit
-    for k, fit in zip(todo, best):
-        out[k] = fit
     opt = options or RefineOptions()
+    for i, (k, fit) in enumerate(zip(todo, best)):
+        out[k] = _ambiguity_check(camera, containers[k], fit, every[i], opt) if n_turns > 1 else fit
     if opt.tilt_probe_deg > 0:
         for k in todo:
             if rests[k] == "standing" and _round_upright(containers[k], starts[k][0]) and out[k].ok:
                 out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt)
     return out
+
+
+def _ambiguity_check(camera, container, best: PoseRefinement, fits, opt: RefineOptions) -> PoseRefinement:
+    """``best``, or an `AMBIGUOUS` refusal when a distinct pose among ``fits`` is supported nearly as well."""
+    if not best.ok:
+        return best
+    for fit in sorted((f for f in fits if f.ok and f is not best), key=lambda f: -f.support):
+        iou = _outline_iou(camera, container, fit.camera_from_container, best.camera_from_container)
+        if iou >= SAME_OUTLINE_IOU:
+            continue  # the same pose for the image, reached from another start (or a symmetry)
+        if fit.support > best.support - opt.support_margin:
+            dt, ang = pose_errors(fit.camera_from_container, best.camera_from_container, container)
+            return PoseRefinement(AMBIGUOUS, f"two distinct poses fit the outline about equally well (support {best.support:+.0%} "
+                                             f"and {fit.support:+.0%}; {dt * 1e3:.0f} mm and {np.degrees(ang):.0f} degrees apart, "
+                                             f"outlines overlapping {iou:.0%}): the image does not tell them apart",
+                                  support=best.support, inlier_fraction=best.inlier_fraction)
+        break
+    return best
+
+
+def _outline_iou(camera, container, camera_from_a, camera_from_b) -> float:
+    """Intersection over union of two poses' image outlines (rasterized at 1/4 px)."""
+    import cv2
+
+    from ..projection import silhouette_polygon
+
+    pa, pb = silhouette_polygon(camera, camera_from_a, container), silhouette_polygon(camera, camera_from_b, container)
+    if len(pa) < 3 or len(pb) < 3:
+        return 0.0
+    lo = np.floor(np.minimum(pa.min(axis=0), pb.min(axis=0))) - 1
+    hi = np.ceil(np.maximum(pa.max(axis=0), pb.max(axis=0))) + 1
+    w, h = (hi - lo).astype(int) + 1
+
+    def fill(p):
+        m = np.zeros((h, w), np.uint8)
+        cv2.fillPoly(m, [np.round((p - lo) * 4).astype(np.int32)], 1, shift=2)
+        return m.astype(bool)
+
+    a, b = fill(pa), fill(pb)
+    union = (a | b).sum()
+    return float((a & b).sum() / union) if union else 0.0
 
 
 #: Tilt directions of the probe (rad about the normal): 30 degrees apart, within the
@@ -129,7 +183,7 @@ def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, o
         [fit] = refine_poses(image, camera, [container], plane, [s], opt, evidence=evidence)
         if fit.ok and (best is None or fit.support > best.support):
             best = fit
-    if best is None or best.support <= upright.support + opt.tilt_margin:
+    if best is None or best.support <= upright.support + opt.support_margin:
         return upright
     return PoseRefinement(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
                                   f"standing one (support {best.support:+.0%} vs {upright.support:+.0%}): poses are refined for "

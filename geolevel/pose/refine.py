@@ -156,9 +156,11 @@ class RefineOptions:
         container tilted by this much (degrees) from 12 starts around the normal (10); 0 skips it.
         The refinement models standing and lying containers: a tilted one fits them badly but can
         still pass, with its pose off by 10-30 mm.
-    tilt_margin : float
-        How much more support (`PoseRefinement.support`) the tilted fit must have than the
-        standing one for the chain to say "tilted" instead of giving the standing pose (0.1).
+    support_margin : float
+        How much more support (`PoseRefinement.support`) one fit must have than another to be
+        clearly better (0.1). The pose chain says "tilted" when the tilted fit beats the standing
+        one by this, and "ambiguous" when a distinct pose of a box (another yaw, another place)
+        comes within it of the best.
     """
 
     search_radius: float = 0.025
@@ -187,7 +189,7 @@ class RefineOptions:
     max_position_std: float = 0.0005
     segments: int = 48
     tilt_probe_deg: float = 10.0
-    tilt_margin: float = 0.1
+    support_margin: float = 0.1
 
     def __post_init__(self):
         for name in ("search_radius", "grid_step", "grid_yaw_step", "coarse_scale", "fine_scale", "blur_px", "canny_high", "truncate_px",
@@ -195,7 +197,7 @@ class RefineOptions:
             as_scalar(name, getattr(self, name), positive=True)
         if not 0.0 <= self.tilt_probe_deg < 45.0:
             raise InputError(f"`tilt_probe_deg` must be in [0, 45), got {self.tilt_probe_deg}")
-        for name in ("search_yaw", "canny_low", "loop_weight", "min_inlier_fraction", "min_support", "tilt_margin"):
+        for name in ("search_yaw", "canny_low", "loop_weight", "min_inlier_fraction", "min_support", "support_margin"):
             as_scalar(name, getattr(self, name), nonnegative=True)
         for name in ("grid_search", "colour"):
             if not isinstance(getattr(self, name), bool):
@@ -443,7 +445,7 @@ class PoseRefinement:
     status : str
         ``"ok"``, or why there is no pose: ``"out_of_view"``, ``"behind_camera"``,
         ``"occluded"``, ``"weak_evidence"``, ``"diverged"``, ``"not_converged"``; the pose chain
-        adds ``"no_start"`` and ``"tilted"`` (`geolevel.pose.chain`).
+        adds ``"no_start"``, ``"tilted"`` and ``"ambiguous"`` (`geolevel.pose.chain`).
     reason : str
         A sentence for people.
     camera_from_container : (4, 4) float64 array or None

@@ -95,3 +95,34 @@ def test_a_standing_container_passes_the_tilt_probe():
     assert fit.ok, fit.reason
     [off] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(tilt_probe_deg=0.0))
     assert off.ok and np.allclose(off.camera_from_container, fit.camera_from_container)
+
+
+def _fit(pose, support):
+    from geolevel.pose.refine import PoseRefinement
+
+    return PoseRefinement("ok", "", camera_from_container=pose.camera_from_container, plane_pose=pose, support=support,
+                          inlier_fraction=0.8)
+
+
+def test_two_distinct_poses_nearly_as_well_supported_are_ambiguous():
+    from geolevel.pose.chain import _ambiguity_check
+
+    flask = box("f", width=0.077, depth=0.035, height=0.1, wall=0.001, bottom=0.001, closed=True)
+    a = pose_from_position([0.0, 0.5], TABLE, flask, rest="lying", yaw=0.0)
+    b = pose_from_position([0.03, 0.52], TABLE, flask, rest="lying", yaw=np.pi / 2)
+    opt = RefineOptions()
+    out = _ambiguity_check(CAM, flask, _fit(a, 0.45), [_fit(a, 0.45), _fit(b, 0.44)], opt)
+    assert out.status == "ambiguous" and not out.ok and "does not tell them apart" in out.reason
+    clear = _fit(a, 0.65)
+    assert _ambiguity_check(CAM, flask, clear, [clear, _fit(b, 0.44)], opt) is clear
+
+
+def test_a_symmetric_turn_is_not_an_ambiguity():
+    # A square bottle turned a quarter turn looks the same: one pose for the image.
+    from geolevel.pose.chain import _ambiguity_check
+
+    square = box("s", width=0.05, depth=0.05, height=0.1, wall=0.002, bottom=0.002)
+    a = pose_from_position([0.0, 0.5], TABLE, square, yaw=0.0)
+    b = pose_from_position([0.0, 0.5], TABLE, square, yaw=np.pi / 2)
+    best = _fit(a, 0.6)
+    assert _ambiguity_check(CAM, square, best, [best, _fit(b, 0.6)], RefineOptions()) is best
