@@ -14,8 +14,9 @@ Prints medians:
   output (``final``: the lifted model's keypoints, the fluid one from the contact line; the
   detector's where the lift failed); glasses whose detector found nothing count as missing;
 - radius and height errors (%), over the ok estimates;
-- fill fraction (percentage points) and volume (%): of the chain (``final``), of the lift's
-  own keypoint-based level (``keypoints``), and of the contact line where it gave a level;
+- fill fraction (percentage points) and volume (%): of the chain (``final``, over the glasses it
+  gives a level for; ``final_level`` counts the others and lists their true fills), of the
+  lift's own keypoint-based level (``keypoints``), and of the contact line where it gave one;
 - the image-only height fraction (`geolevel.glasses.image_fill`, cylinder assumption) against
   the true contact height over the outer height: with the detector's points, with the true
   fluid point on the detected geometry, and with all-true points (the construction's own
@@ -163,6 +164,12 @@ def summarise(rows):
             "fill_err_median_pp": {t: med(f"fill_err_pp_{t}") for t in ("final", "keypoints", "contact_line")},
             "volume_err_median_pct": {t: med(f"volume_err_{t}", scale=100) for t in ("final", "keypoints", "contact_line")},
             "volume_err_median_ml_final": med("volume_err_ml_final"),
+            # The final fill and volume medians are over the lifted glasses with a level; those
+            # without one (no liquid line: empty, brimful, hidden) are counted here, not dropped.
+            "final_level": {"lifted": sum(1 for r in rows if r.get("radius_err") is not None),
+                            "with_level": sum(1 for r in rows if r.get("fill_err_pp_final") is not None),
+                            "no_level_true_fills": [round(r["true_fill"], 2) for r in rows
+                                                    if r.get("radius_err") is not None and r.get("fill_err_pp_final") is None]},
             "image_only_height_fraction": {"all": image_only(), "tumblers": image_only(tumbler), "tapered": image_only(tapered)},
             "ms_median": {"keypoints": med("kp_ms"), "lift": med("lift_ms"), "refine": med("refine_ms"),
                           "chain": float(np.median([r["kp_ms"] + r["lift_ms"] + (r["refine_ms"] or 0.0) for r in rows])) if rows else None}}

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ..camera import Camera
 from ..errors import DTypeError
 from ..pose.plane import Plane
@@ -30,7 +32,8 @@ REFINE_TOP_MARGIN = 4e-3
 WEAK_CONTACT_LINE_CONFIDENCE = 0.15
 
 
-def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEstimate, options=None) -> GlassEstimate:
+def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEstimate, options=None,
+                             keep_keypoint_level: bool = False) -> GlassEstimate:
     """The estimate with its liquid level from `geolevel.estimate.estimate_level` on the lifted glass.
 
     The lifted glass becomes a frustum `Container` (`GlassEstimate.to_container`, with the
@@ -40,9 +43,12 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     projection of that contact line's front point (`geolevel.glasses.model.spill_keypoints`).
     ``options`` are the estimator's (`geolevel.estimate.options.EstimatorOptions`); by default its
     own with `REFINE_TOP_MARGIN`. The liquid's status is `WEAK` below
-    `WEAK_CONTACT_LINE_CONFIDENCE`. The keypoint level is kept (``diagnostics["level_source"] == "keypoints"``)
-    when that estimator has no level to give, its status then `WEAK`; the estimator's status and
-    reason are in ``diagnostics["contact_line"]``. The bottom
+    `WEAK_CONTACT_LINE_CONFIDENCE`. When that estimator has no level to give (an empty or a
+    brimful glass, or no clear line), the liquid is `NOT_SEEN` with its reason and the fluid
+    keypoint's level goes to ``diagnostics["keypoint_liquid_height"]``; with
+    ``keep_keypoint_level`` (keypoints from a model one trusts) that level is kept as `WEAK`
+    instead. Either way ``diagnostics["level_source"] == "keypoints"`` and the estimator's status
+    and reason are in ``diagnostics["contact_line"]``. The bottom
     thickness stays an assumption either way (``quantity_status["bottom"]``).
 
     Examples
@@ -70,14 +76,24 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     diag["refine_ms"] = (time.perf_counter() - t0) * 1e3
     if not lv.ok:
         diag["level_source"] = "keypoints"
-        if est.quantity_status.get("liquid") != R.NOT_SEEN:
-            # The fluid keypoint alone: a single image point, which the estimator that reads the
-            # whole line did not confirm; on rendered glasses it is often another edge.
-            qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
+        if est.quantity_status.get("liquid") == R.NOT_SEEN:
+            return replace(est, diagnostics=diag)
+        # The fluid keypoint alone is a single image point that the estimator reading the whole
+        # line did not confirm: on rendered glasses the classical one is most often another edge
+        # (an empty glass's base, the rim), so the level is not reported on its word.
+        qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
+        why = f"the contact-line estimator found no level ({lv.status}: {lv.reason})"
+        if keep_keypoint_level:
             qs["liquid"] = R.WEAK
-            qr["liquid"] = f"fluid keypoint only: the contact-line estimator found no level ({lv.status}: {lv.reason})"
+            qr["liquid"] = f"fluid keypoint only: {why}"
             return replace(est, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
-        return replace(est, diagnostics=diag)
+        diag["keypoint_liquid_height"] = est.liquid_height
+        qs["liquid"] = R.NOT_SEEN
+        qr["liquid"] = f"no liquid line: {why}; empty, brimful or hidden"
+        kp = est.keypoints.copy()
+        kp[4] = np.nan
+        return replace(est, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp,
+                       quantity_status=qs, quantity_reason=qr, diagnostics=diag)
     diag["level_source"] = "contact_line"
     diag["keypoint_liquid_height"] = est.liquid_height
     diag["keypoint_fluid_level"] = [float(v) for v in est.keypoints[4]]
@@ -129,7 +145,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
         return failure(R.NO_GLASS, "no glass-like outline (two straight sides and a rim) in the region", ev.keypoints)
     est = lift_glass(ev, camera, plane, lift_options)
     if est.ok and refine_level:
-        est = refine_with_contact_line(image, camera, plane, est)
+        est = refine_with_contact_line(image, camera, plane, est, keep_keypoint_level=keypoint_model is not None)
     elif est.ok:
         est.diagnostics["level_source"] = "keypoints"
     est.diagnostics["keypoints_ms"] = (t1 - t0) * 1e3

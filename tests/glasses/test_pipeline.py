@@ -39,15 +39,27 @@ def test_the_contact_line_gives_the_level_of_a_drawn_liquid():
     assert out.quantity_status["liquid"] in (R.FITTED, R.WEAK)
 
 
-def test_no_line_keeps_the_keypoint_level_but_calls_it_weak():
+def test_no_line_means_no_level_not_the_keypoints_guess():
+    # An empty glass shows no liquid line: the fluid keypoint (some other edge) is not reported.
     est, _ = _lifted(0.06)
     blank = np.full((480, 640, 3), 128, np.uint8)
     out = refine_with_contact_line(blank, CAM, TABLE, est)
-    assert out.diagnostics["level_source"] == "keypoints"
+    assert out.ok and out.diagnostics["level_source"] == "keypoints"
+    assert out.liquid_height is None and out.fill_fraction is None and out.volume is None and out.free_volume() is None
+    assert out.quantity_status["liquid"] == R.NOT_SEEN
+    assert out.quantity_reason["liquid"].startswith("no liquid line: the contact-line estimator found no level (no_edge")
+    assert out.diagnostics["keypoint_liquid_height"] == est.liquid_height
+    assert np.all(np.isnan(out.keypoints[4])) and np.all(np.isfinite(out.keypoints[:4]))
+    assert out.diagnostics["contact_line"]["status"] == "no_edge"
+
+
+def test_a_trusted_keypoint_model_keeps_its_level_as_weak():
+    est, _ = _lifted(0.06)
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    out = refine_with_contact_line(blank, CAM, TABLE, est, keep_keypoint_level=True)
     assert out.liquid_height == est.liquid_height
     assert out.quantity_status["liquid"] == R.WEAK
     assert out.quantity_reason["liquid"].startswith("fluid keypoint only: the contact-line estimator found no level (no_edge")
-    assert out.diagnostics["contact_line"]["status"] == "no_edge"
 
 
 def test_a_failed_lift_passes_through():
