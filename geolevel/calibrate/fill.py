@@ -394,6 +394,12 @@ def fit_fill(container: Container, samples, options: FillCalibrationOptions | No
                      f"cavity than the entry's outside allows, so the weakly determined parameters took the rest")
     sig = np.array([_volume_sigma(container, dims, closed, smp, opt) for smp in samples])
     outliers = [f"{smp.name} ({e / sg:+.1f} sigma)" for smp, e, sg in zip(samples, after, sig) if abs(e) > OUTLIER_SIGMAS * sg]
+    if 2 * len(outliers) > len(samples):
+        # No entry of this shape explains most readings: they, not the entry, are off.
+        return FillCalibration(False, f"the readings do not fit one entry of this shape: {len(outliers)} of {len(samples)} are "
+                                      f"beyond {OUTLIER_SIGMAS:g} sigma after the fit ({', '.join(outliers)}); the levels were "
+                                      f"probably misread: check the images", container, fitted, sigma, ident, samples, (),
+                               before, after, status)
     if outliers:
         notes.append(f"residuals beyond {OUTLIER_SIGMAS:g} sigma, check these readings: {', '.join(outliers)}")
     if held:

@@ -262,3 +262,15 @@ def test_a_volume_above_a_wrong_entrys_cavity_is_evidence_not_an_error():
     outside = FillImage("typo.png", None, None, None, thick.outer.volume * 1.2)
     with pytest.raises(InputError, match="typo.png: `volume` .* encloses even with no wall"):
         check_volumes(thick, [over, outside], 0.01)
+
+
+def test_readings_that_no_entry_of_the_shape_explains_are_refused():
+    # Monotone, so not a contradiction, but no wall or bottom makes a cylinder's volume jump
+    # like this: most readings stay beyond 3 sigma after the fit, so the levels are suspect.
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
+    z0 = entry.inner_bottom()
+    samples = [FillSample("a.png", 20e-6, z0 + 0.020), FillSample("b.png", 200e-6, z0 + 0.030), FillSample("c.png", 210e-6, z0 + 0.080)]
+    cal = fit_fill(entry, samples)
+    assert not cal.ok
+    assert "do not fit one entry of this shape" in cal.reason and "a.png" in cal.reason and "check the images" in cal.reason
+    assert cal.container is entry
