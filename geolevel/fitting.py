@@ -3,10 +3,11 @@
 A model class has ``from_estimate(data)`` returning a fitted model, or a falsy `FitFailure`
 carrying a message, and a ``residuals(data)`` method giving one distance per row of ``data``.
 `ransac` fits any such class: lines, ellipses, cubic Bezier curves, anything written to the protocol.
-A class may also offer ``sample_residuals(data, samples)``: the ``(T, N)`` residuals of the
-models fit to each of ``T`` minimal samples at once (inf where a sample gives no model), the
-same numbers as ``from_estimate`` then ``residuals`` one by one; `ransac` then scores all its
-trials in one go.
+A class may also offer ``sample_residuals(data, samples)`` with a ``SAMPLE_SIZE``: for ``T``
+minimal samples ``(T, SAMPLE_SIZE)`` at once, the ``(T, N)`` residuals of their models and a
+``(T,)`` bool saying which samples gave one: the models ``from_estimate`` would fit, to
+floating-point rounding (a degenerate sample decided by rounding can go either way: about 1 in
+10,000 on integer grids and line pairs); `ransac` then scores its trials in small batches.
 
 Examples
 --------
@@ -28,6 +29,9 @@ from math import comb
 import numpy as np
 
 from .errors import InputError
+
+#: Trials `ransac` scores at once for a class with ``sample_residuals``.
+RANSAC_BATCH = 16
 
 
 @dataclass(frozen=True)
@@ -128,6 +132,8 @@ class CubicBezierModel:
         p = np.asarray(data, dtype=np.float64)
         if len(p) < 4:
             return FitFailure(f"a cubic Bezier needs 4 points, got {len(p)}")
+        if not np.all(np.isfinite(p)):
+            return FitFailure("non-finite points")
         iterations = (0 if len(p) == 4 else 6) if iterations is None else iterations
         c = p.mean(axis=0)
         _, s, vt = np.linalg.svd(p - c, full_matrices=False)
@@ -146,25 +152,36 @@ class CubicBezierModel:
             return FitFailure("degenerate point set")
         return cls(ctrl)
 
+    #: Points of a minimal sample (`sample_residuals`).
+    SAMPLE_SIZE = 4
+
     @classmethod
-    def sample_residuals(cls, data, samples) -> np.ndarray:
-        """``(T, N)`` residuals of ``data`` to the curves through each row of ``samples`` ``(T, 4)``.
+    def sample_residuals(cls, data, samples):
+        """Residuals of ``data`` to the curves through each row of ``samples`` ``(T, 4)``, at once.
 
         The batched form of ``from_estimate`` on 4 points (ordered along their principal
-        direction, chord-length parameters, exact interpolation) then ``residuals``; inf rows
-        where the 4 points give no curve.
+        direction, chord-length parameters, exact interpolation) then ``residuals``.
+
+        Returns
+        -------
+        residuals : (T, N) float64 array
+        ok : (T,) bool array
+            Which samples gave a curve (the others' rows are inf).
 
         Examples
         --------
         >>> t = np.linspace(0, 1, 12)
         >>> pts = bezier_basis(t) @ np.array([[0.0, 0.0], [30.0, 20.0], [70.0, 20.0], [100.0, 0.0]])
-        >>> r = CubicBezierModel.sample_residuals(pts, np.array([[0, 4, 7, 11], [1, 2, 3, 5]]))
+        >>> r, ok = CubicBezierModel.sample_residuals(pts, np.array([[0, 4, 7, 11], [1, 2, 3, 5], [2, 2, 2, 2]]))
         >>> one = CubicBezierModel.from_estimate(pts[[1, 2, 3, 5]]).residuals(pts)
-        >>> r.shape, bool(np.allclose(r[1], one))
-        ((2, 12), True)
+        >>> r.shape, ok.tolist(), bool(np.allclose(r[1], one))
+        ((3, 12), [True, True, False], True)
         """
         p = np.asarray(data, dtype=np.float64)
-        S = p[np.asarray(samples)]  # (T, 4, 2)
+        idx = np.asarray(samples, dtype=np.int64).reshape(-1, cls.SAMPLE_SIZE)
+        S = p[idx]  # (T, 4, 2)
+        finite = np.all(np.isfinite(S), axis=(1, 2))
+        S = np.where(finite[:, None, None], S, 0.0)
         c = S.mean(axis=1, keepdims=True)
         _, sv, vt = np.linalg.svd(S - c, full_matrices=False)
         d = vt[:, 0, :]
@@ -172,7 +189,7 @@ class CubicBezierModel:
         order = np.argsort(np.einsum("tkd,td->tk", S - c, d), axis=1, kind="stable")
         S = np.take_along_axis(S, order[..., None], axis=1)
         seg = np.linalg.norm(np.diff(S, axis=1), axis=2)
-        ok = (sv[:, 0] > 1e-9) & np.all(seg > 0, axis=1)
+        ok = finite & (sv[:, 0] > 1e-9) & np.all(seg > 0, axis=1)
         tt = np.concatenate([np.zeros((len(S), 1)), np.cumsum(seg, axis=1)], axis=1) / np.maximum(seg.sum(axis=1, keepdims=True), 1e-300)
         k = np.arange(4)
         B = _BERNSTEIN * tt[..., None] ** k * (1 - tt[..., None]) ** (3 - k)  # (T, 4, 4)
@@ -188,7 +205,7 @@ class CubicBezierModel:
         u = np.clip((wx * dx + wy * dy) / L2, 0.0, 1.0)
         ex, ey = wx - u * dx, wy - u * dy
         dist = np.sqrt((ex * ex + ey * ey).min(axis=2))
-        return np.where(ok[:, None], dist, np.inf)
+        return np.where(ok[:, None], dist, np.inf), ok
 
     def points(self, n: int = 50) -> np.ndarray:
         """``(n, 2)`` points at uniform parameters (TCLD samples 50)."""
@@ -304,6 +321,8 @@ class EllipseModel:
             raise InputError(f"`data` must be an (N, 2) array, got shape {p.shape}")
         if len(p) < 5:
             return FitFailure(f"an ellipse needs 5 points, got {len(p)}")
+        if len(np.unique(p, axis=0)) < 5:
+            return FitFailure("fewer than 5 distinct points: no single ellipse through them")
         m = p.mean(axis=0)
         s = float(np.sqrt(((p - m) ** 2).sum(axis=1).mean()))
         if not s > 0:
@@ -312,13 +331,14 @@ class EllipseModel:
         D1 = np.stack([x * x, x * y, y * y], axis=1)
         D2 = np.stack([x, y, np.ones_like(x)], axis=1)
         S1, S2, S3 = D1.T @ D1, D1.T @ D2, D2.T @ D2
-        try:
-            T = -np.linalg.solve(S3, S2.T)
-        except np.linalg.LinAlgError:
+        if not _scatter_ok(S3):
             return FitFailure("degenerate point set (collinear)")
+        T = -np.linalg.solve(S3, S2.T)
         M = S1 + S2 @ T
         M = np.array([M[2] / 2, -M[1], M[0] / 2])  # C1^-1 M with C1 = [[0, 0, 2], [0, -1, 0], [2, 0, 0]]
         w, v = np.linalg.eig(M)
+        if not _unique_conic(w):
+            return FitFailure("the points fit a family of conics (two lines, or too few distinct points)")
         v = np.real(v)
         cond = 4 * v[0] * v[2] - v[1] ** 2
         ok = np.flatnonzero(cond > 0)
@@ -328,11 +348,11 @@ class EllipseModel:
         a, b, c = a1
         d, e, f = T @ a1
         Cn = np.array([[a, b / 2, d / 2], [b / 2, c, e / 2], [d / 2, e / 2, f]])
+        if not _ellipse_ok(Cn):
+            return FitFailure("the fitted conic is not an ellipse")
         H = np.array([[1 / s, 0, -m[0] / s], [0, 1 / s, -m[1] / s], [0, 0, 1]])  # pixels to normalized
         C = H.T @ Cn @ H
         C = C / np.linalg.norm(C)
-        if np.linalg.det(C[:2, :2]) <= 0:
-            return FitFailure("the fitted conic is not an ellipse")
         centre = np.linalg.solve(C[:2, :2], -C[:2, 2])
         if np.append(centre, 1.0) @ C @ np.append(centre, 1.0) > 0:
             C = -C
@@ -340,27 +360,41 @@ class EllipseModel:
             return FitFailure("degenerate point set")
         return cls(C)
 
-    @classmethod
-    def sample_residuals(cls, data, samples) -> np.ndarray:
-        """``(T, N)`` residuals of ``data`` to the ellipses through each row of ``samples`` ``(T, 5)``.
+    #: Points of a minimal sample (`sample_residuals`).
+    SAMPLE_SIZE = 5
 
-        The batched form of ``from_estimate`` on 5 points then ``residuals``; inf rows where the
-        points give no ellipse.
+    @classmethod
+    def sample_residuals(cls, data, samples):
+        """Residuals of ``data`` to the ellipses through each row of ``samples`` ``(T, 5)``, at once.
+
+        The batched form of ``from_estimate`` on 5 points then ``residuals``, with the same
+        degeneracy tests (`_scatter_ok`, `_ellipse_ok`).
+
+        Returns
+        -------
+        residuals : (T, N) float64 array
+        ok : (T,) bool array
+            Which samples gave an ellipse (the others' rows are inf).
 
         Examples
         --------
         >>> t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
         >>> pts = np.stack([50 + 30 * np.cos(t), 40 + 10 * np.sin(t)], axis=1)
-        >>> r = EllipseModel.sample_residuals(pts, np.array([[0, 2, 5, 7, 9], [0, 1, 2, 3, 4]]))
-        >>> bool(np.allclose(r[0], EllipseModel.from_estimate(pts[[0, 2, 5, 7, 9]]).residuals(pts))), r.shape
-        (True, (2, 12))
+        >>> r, ok = EllipseModel.sample_residuals(pts, np.array([[0, 2, 5, 7, 9], [0, 1, 2, 3, 4]]))
+        >>> bool(np.allclose(r[0], EllipseModel.from_estimate(pts[[0, 2, 5, 7, 9]]).residuals(pts))), r.shape, ok.tolist()
+        (True, (2, 12), [True, True])
         """
         p = np.asarray(data, dtype=np.float64)
-        P = p[np.asarray(samples)]  # (T, 5, 2)
+        idx = np.asarray(samples, dtype=np.int64).reshape(-1, cls.SAMPLE_SIZE)
+        P = p[idx]  # (T, 5, 2)
         nT = len(P)
+        finite = np.all(np.isfinite(P), axis=(1, 2))
+        P = np.where(finite[:, None, None], P, 0.0)
+        same = np.all(P[:, :, None, :] == P[:, None, :, :], axis=3)  # (T, 5, 5) identical points
+        finite &= same.sum(axis=(1, 2)) == cls.SAMPLE_SIZE  # only the diagonal: 5 distinct points
         m = P.mean(axis=1)
         s = np.sqrt(((P - m[:, None]) ** 2).sum(axis=2).mean(axis=1))
-        ok = s > 0
+        ok = finite & (s > 0)
         s_safe = np.where(ok, s, 1.0)
         q = (P - m[:, None]) / s_safe[:, None, None]
         x, y = q[..., 0], q[..., 1]
@@ -369,7 +403,8 @@ class EllipseModel:
         S1 = np.einsum("tki,tkj->tij", D1, D1)
         S2 = np.einsum("tki,tkj->tij", D1, D2)
         S3 = np.einsum("tki,tkj->tij", D2, D2)
-        ok &= np.abs(np.linalg.det(S3)) > 1e-300
+        near = _near_boundary(_scatter_rel(S3), SCATTER_REL_DET)
+        ok &= _scatter_ok(S3)
         S3 = np.where(ok[:, None, None], S3, np.eye(3))
         Tm = -np.linalg.solve(S3, np.transpose(S2, (0, 2, 1)))
         M = S1 + S2 @ Tm
@@ -377,6 +412,7 @@ class EllipseModel:
         ok &= np.all(np.isfinite(M), axis=(1, 2))
         M = np.where(ok[:, None, None], M, np.eye(3))
         w, v = np.linalg.eig(M)
+        ok &= _unique_conic(w)
         v = np.real(v)
         cond = 4 * v[:, 0, :] * v[:, 2, :] - v[:, 1, :] ** 2  # (T, 3) per eigenvector
         score = np.where(cond > 0, np.abs(np.real(w)), np.inf)
@@ -387,14 +423,14 @@ class EllipseModel:
         a, b, c = a1[:, 0], a1[:, 1], a1[:, 2]
         d, e, f = def_[:, 0], def_[:, 1], def_[:, 2]
         Cn = np.stack([np.stack([a, b / 2, d / 2], 1), np.stack([b / 2, c, e / 2], 1), np.stack([d / 2, e / 2, f], 1)], 1)
+        near |= _near_boundary(_ellipse_rel(Cn), ELLIPSE_REL_DET)
+        ok &= _ellipse_ok(Cn)
         H = np.zeros((nT, 3, 3))
         H[:, 0, 0] = H[:, 1, 1] = 1 / s_safe
         H[:, 0, 2], H[:, 1, 2], H[:, 2, 2] = -m[:, 0] / s_safe, -m[:, 1] / s_safe, 1.0
         C = np.transpose(H, (0, 2, 1)) @ Cn @ H
         C = C / np.maximum(np.linalg.norm(C, axis=(1, 2)), 1e-300)[:, None, None]
-        A = C[:, :2, :2]
-        ok &= np.linalg.det(A) > 0
-        A = np.where(ok[:, None, None], A, np.eye(2))
+        A = np.where(ok[:, None, None], C[:, :2, :2], np.eye(2))
         centre = np.linalg.solve(A, -C[:, :2, 2:3])[..., 0]
         ch = np.concatenate([centre, np.ones((nT, 1))], axis=1)
         flip = np.einsum("ti,tij,tj->t", ch, C, ch) > 0
@@ -402,8 +438,14 @@ class EllipseModel:
         ok &= np.all(np.isfinite(C), axis=(1, 2))
         X = np.concatenate([p, np.ones((len(p), 1))], axis=1)  # (N, 3)
         g = np.einsum("ni,tij->tnj", X, C)
-        r = np.abs((g * X[None]).sum(axis=2)) / (2 * np.hypot(g[..., 0], g[..., 1]) + 1e-300)
-        return np.where(ok[:, None], r, np.inf)
+        r = np.where(ok[:, None], np.abs((g * X[None]).sum(axis=2)) / (2 * np.hypot(g[..., 0], g[..., 1]) + 1e-300), np.inf)
+        # A sample whose degeneracy test is decided within rounding is refit one by one, so that
+        # both paths agree on which samples give an ellipse.
+        for t in np.flatnonzero(near & finite):
+            one = cls.from_estimate(p[idx[t]])
+            ok[t] = bool(one)
+            r[t] = one.residuals(p) if one else np.inf
+        return r, ok
 
     @property
     def center(self) -> np.ndarray:
@@ -435,6 +477,50 @@ class EllipseModel:
         x = np.concatenate([p, np.ones((len(p), 1))], axis=1)
         g = x @ self.conic
         return np.abs((g * x).sum(axis=1)) / (2 * np.hypot(g[:, 0], g[:, 1]) + 1e-300)
+
+
+#: Relative size below which a conic fit's point scatter (``det S3 / (tr S3 / 3)^3``) is
+#: singular: the points lie on a line.
+SCATTER_REL_DET = 1e-12
+#: Relative size below which a normalised conic's ``det A / |C|^2`` is not an ellipse's: a
+#: parabola, a line pair (two straight edges) or a hyperbola. An ellipse of axis ratio r gives
+#: about 1 / r^2 (a rim seen at 1 degree of elevation about 3e-4).
+ELLIPSE_REL_DET = 1e-6
+
+
+def _scatter_rel(S3):
+    tr = np.trace(S3, axis1=-2, axis2=-1) / 3.0
+    return np.linalg.det(S3) / np.maximum(tr, 1e-300) ** 3
+
+
+def _scatter_ok(S3):
+    """Whether ``(..., 3, 3)`` scatter matrices of ``[x, y, 1]`` are regular (not all points on one line)."""
+    return _scatter_rel(S3) > SCATTER_REL_DET
+
+
+def _ellipse_rel(Cn):
+    return np.linalg.det(Cn[..., :2, :2]) / np.maximum(np.sum(Cn * Cn, axis=(-2, -1)), 1e-300)
+
+
+def _ellipse_ok(Cn):
+    """Whether ``(..., 3, 3)`` conics (in normalised coordinates) are ellipses with some margin."""
+    return _ellipse_rel(Cn) > ELLIPSE_REL_DET
+
+
+#: Second-smallest over largest eigenvalue magnitude of the direct fit's 3x3 problem below
+#: which the conic is not unique: a pencil of conics fits the points (two lines, a repeat).
+UNIQUE_CONIC_REL = 1e-9
+
+
+def _unique_conic(w):
+    """Whether ``(..., 3)`` eigenvalues leave one conic: only one of them near zero."""
+    a = np.sort(np.abs(w), axis=-1)
+    return a[..., 1] > UNIQUE_CONIC_REL * np.maximum(a[..., 2], 1e-300)
+
+
+def _near_boundary(rel, threshold):
+    """Whether relative sizes lie within a factor of 2 of a degeneracy threshold (decided by rounding)."""
+    return (rel > 0.5 * threshold) & (rel < 2.0 * threshold)
 
 
 def ransac(data, model_class, *, min_samples: int, residual_threshold: float, max_trials: int = 100,
@@ -469,24 +555,33 @@ def ransac(data, model_class, *, min_samples: int, residual_threshold: float, ma
     gen = np.random.default_rng(rng)
     best, best_count, best_err = None, -1, np.inf
     trials = min(max_trials, comb(n, min_samples))
-    samples = [gen.choice(n, size=min_samples, replace=False) for _ in range(trials)]
-    batch = model_class.sample_residuals(pts, np.array(samples)) if hasattr(model_class, "sample_residuals") else None
-    for t, sample in enumerate(samples):
-        if batch is not None:
-            res = batch[t]
-            if not np.all(np.isfinite(res)):
-                continue
+    batched = hasattr(model_class, "sample_residuals") and getattr(model_class, "SAMPLE_SIZE", None) == min_samples
+    done = 0
+    while done < trials:
+        # Batched classes score RANSAC_BATCH trials at a time (the early stop is checked
+        # between batches' trials, and memory stays bounded); others one by one.
+        k = min(RANSAC_BATCH if batched else 1, trials - done)
+        samples = np.array([gen.choice(n, size=min_samples, replace=False) for _ in range(k)], dtype=np.int64)
+        done += k
+        if batched:
+            res_all, ok_all = model_class.sample_residuals(pts, samples)
         else:
-            model = model_class.from_estimate(pts[sample])
-            if not model:
+            model = model_class.from_estimate(pts[samples[0]])
+            res_all, ok_all = (model.residuals(pts)[None], np.array([True])) if model else (None, np.array([False]))
+        stop = False
+        for t in range(k):
+            if not ok_all[t]:
                 continue
-            res = model.residuals(pts)
-        inl = res < residual_threshold
-        count, err = int(inl.sum()), float(np.sum(np.minimum(res, residual_threshold) ** 2))
-        if count > best_count or (count == best_count and err < best_err):
-            best, best_count, best_err = inl, count, err
-            if count / n >= stop_inlier_fraction:
-                break
+            res = res_all[t]
+            inl = res < residual_threshold
+            count, err = int(inl.sum()), float(np.sum(np.minimum(np.nan_to_num(res, nan=np.inf), residual_threshold) ** 2))
+            if count > best_count or (count == best_count and err < best_err):
+                best, best_count, best_err = inl, count, err
+                if count / n >= stop_inlier_fraction:
+                    stop = True
+                    break
+        if stop:
+            break
     if best is None or best_count < min_samples:
         return FitFailure("no sample gave a model with enough inliers"), none
     final = model_class.from_estimate(pts[best])

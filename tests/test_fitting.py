@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geolevel.errors import InputError
-from geolevel.fitting import CubicBezierModel, FitFailure, LineModel, bezier_basis, ransac
+from geolevel.fitting import CubicBezierModel, EllipseModel, FitFailure, LineModel, bezier_basis, ransac
 
 
 def _curve(n=60, noise=0.0, seed=0):
@@ -135,3 +135,47 @@ def test_ransac_ellipse_with_outliers_at_known_indices():
     assert set(np.flatnonzero(~inliers)) >= set(bad)
     assert inliers.sum() >= 54
     assert np.allclose(model.center, [200.0, 150.0], atol=0.5)
+
+
+@pytest.mark.parametrize("model, k", [(CubicBezierModel, 4), (EllipseModel, 5)])
+def test_batched_sample_residuals_are_the_one_by_one_fits(model, k):
+    # Smooth curves with outliers, integer grids with repeats, collinear runs and line pairs:
+    # both paths must fail on the same samples and agree elsewhere.
+    rng = np.random.default_rng(7)
+    t = rng.random(40) * (1.0 if model is CubicBezierModel else 2 * np.pi)
+    smooth = (bezier_basis(t) @ np.array([[0.0, 0.0], [30, 25], [70, 20], [100, 0]]) if model is CubicBezierModel
+              else np.stack([50 + 30 * np.cos(t), 40 + 10 * np.sin(t)], axis=1)) + rng.normal(0, 0.3, (40, 2))
+    grid = rng.integers(0, 6, (40, 2)).astype(float)
+    pairs = np.stack([np.repeat([3.0, 5.0], 20), rng.random(40) * 10], axis=1)  # points on x = 3 and x = 5
+    for data in (smooth, grid, pairs):
+        samples = np.array([rng.choice(len(data), k, replace=False) for _ in range(300)])
+        res, ok = model.sample_residuals(data, samples)
+        for i, smp in enumerate(samples):
+            one = model.from_estimate(data[smp])
+            assert bool(one) == bool(ok[i]), (data[smp], one)
+            if one:  # far residuals (at a conic's centre the Sampson distance is 1/0) compared clipped
+                np.testing.assert_allclose(np.minimum(res[i], 1e3), np.minimum(one.residuals(data), 1e3), rtol=1e-5, atol=1e-6)
+            else:
+                assert np.all(np.isinf(res[i]))
+
+
+def test_a_line_pair_is_no_ellipse():
+    pts = np.array([[5.0, 4.0], [3.0, 4.0], [3.0, 3.0], [5.0, 5.0], [3.0, 0.0]])
+    assert not EllipseModel.from_estimate(pts)
+    _, ok = EllipseModel.sample_residuals(pts, np.arange(5)[None])
+    assert not ok[0]
+
+
+def test_ransac_batches_stop_early_and_skip_bad_rows():
+    rng = np.random.default_rng(0)
+    t = np.sort(rng.random(2000))
+    pts = bezier_basis(t) @ np.array([[0.0, 0.0], [40, 30], [80, 25], [120, 5]])
+    pts[5] = np.nan  # one bad row must not sink every trial
+    model, inl = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.0, max_trials=500,
+                        stop_inlier_fraction=0.9, rng=1)
+    assert model and inl.sum() >= 0.9 * 1999 and not inl[5]
+    # A sample size the batch does not take goes one by one; no trials at all is a failure.
+    model5, _ = ransac(pts[~np.isnan(pts[:, 0])][:200], CubicBezierModel, min_samples=5, residual_threshold=1.0, max_trials=5, rng=0)
+    assert model5
+    none, inl0 = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.0, max_trials=0, rng=0)
+    assert not none and not inl0.any()

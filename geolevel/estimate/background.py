@@ -105,6 +105,16 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
     -------
     BackgroundCheck or None
         None when there is no background beside, or either part has too few pixels.
+
+    Examples
+    --------
+    >>> lab = np.zeros((40, 30, 3), np.float32); lab[..., 0] = 60.0
+    >>> lab[:, 10:20, 1] = 30.0                      # the whole inside tinted: brimful, read at row 25
+    >>> usable = np.zeros((40, 30), bool); usable[5:38, 10:20] = True
+    >>> beside = np.zeros((40, 30), bool); beside[:, 2:6] = True
+    >>> env = np.full(30, np.nan); env[10:20] = 25.0
+    >>> background_check(lab, beside, usable, env).agreement
+    0.0
     """
     if beside is None:
         return None

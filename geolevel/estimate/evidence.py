@@ -43,6 +43,7 @@ class Evidence:
         Structure tensor of the channel gradients.
     lab : (h, w, 3) float32 array or None
         The crop in CIELAB, unnormalised (L 0-100): absolute colour differences (Delta E).
+        Always set by `evidence`; None only in an `Evidence` made by hand.
     """
 
     origin: np.ndarray
@@ -67,7 +68,13 @@ def rectify(crop_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
-    """``(h, w, 3)`` float32 CIELAB (L in 0-100) of an RGB crop, uint8 or float in [0, 1]."""
+    """``(h, w, 3)`` float32 CIELAB (L in 0-100) of an RGB crop, uint8 or float in [0, 1].
+
+    Examples
+    --------
+    >>> to_lab(np.full((1, 2, 3), 255, np.uint8))[0, 0].round(1).tolist()
+    [100.0, 0.0, 0.0]
+    """
     import cv2
 
     f = crop_rgb.astype(np.float32) / (255.0 if crop_rgb.dtype == np.uint8 else 1.0)

@@ -2,8 +2,10 @@
 
 For each candidate height the contact curve is built on the inner wall (lifted by the expected
 meniscus), moved to where it is seen through the front wall (parallel-plate refraction), and
-projected. Its score is the oriented edge response along it plus the change of appearance
-across it, averaged over the visible points, the back half weighted less.
+projected. Its scores are the oriented edge response along it and the change of appearance
+across it, each averaged over the visible points of a half; where the back half is seen, the
+two halves combine as a weighted geometric mean (the back half weighted less), so that a line
+on one half only (an object's edge) scores low.
 """
 
 from __future__ import annotations
@@ -81,8 +83,11 @@ def project_curves(camera, camera_from_container, container, heights, up_in_cont
 
 
 def score_curves(ev: Evidence, curves: CurveSet, visible_fn, options: EstimatorOptions, back_ok=True):
-    """Edge and contrast scores ``(J,)`` of each hypothesis, and its visible point count ``(J,)``.
+    """Edge and contrast scores ``(J,)`` of each hypothesis, and its visible front point count ``(J,)``.
 
+    With ``options.both_halves`` each score is the geometric mean of the halves' means, the
+    back half weighted ``back_weight``, where at least ``min_points / 2`` back points are
+    visible; else (and without ``both_halves``) the weighted mean over all visible points.
     ``back_ok`` (bool or ``(J,)`` bool) says whether the back half counts: not when the camera
     is below the surface and sees it through the liquid body.
     """

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..errors import InputError
+import numpy as np
+
+from ..errors import DTypeError, InputError
+from ..validate import as_int, as_scalar
+
+#: Widest band (px) around the container's own edges that `EstimatorOptions.structure_px` may ignore.
+MAX_STRUCTURE_PX = 50.0
 
 
 @dataclass(frozen=True)
@@ -120,15 +126,20 @@ class EstimatorOptions:
 
     def __post_init__(self):
         for name in ("height_step", "fine_step"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"`{name}` must be > 0, got {getattr(self, name)}")
-        if not 8 <= self.generators <= 2048:
+            as_scalar(name, getattr(self, name), positive=True)
+        if not 8 <= as_int("generators", self.generators) <= 2048:
             raise InputError(f"`generators` must be 8 to 2048, got {self.generators}")
-        if not 0 < self.background_agreement <= 1:
+        for name in ("rectify", "subpixel", "refraction", "meniscus", "both_halves"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise DTypeError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
+        if not 0 < as_scalar("background_agreement", self.background_agreement) <= 1:
             raise InputError(f"`background_agreement` must be in (0, 1], got {self.background_agreement}")
-        if not (isinstance(self.background_px, int) and self.background_px >= 0):
-            raise InputError(f"`background_px` must be an int >= 0, got {self.background_px!r}")
-        if not 0 <= self.region_weight <= 1:
+        as_int("background_px", self.background_px, minimum=0)
+        if as_scalar("structure_px", self.structure_px, nonnegative=True) > MAX_STRUCTURE_PX:
+            raise InputError(f"`structure_px` must be at most {MAX_STRUCTURE_PX:g} px (a band that wide hides the container), "
+                             f"got {self.structure_px}")
+        as_int("min_points", self.min_points, minimum=1)
+        if not 0 <= as_scalar("region_weight", self.region_weight) <= 1:
             raise InputError(f"`region_weight` must be in [0, 1], got {self.region_weight}")
         if self.height_range is not None:
             try:
@@ -138,6 +149,6 @@ class EstimatorOptions:
             if not (0.0 <= lo < hi and hi < float("inf")):
                 raise InputError(f"`height_range` must satisfy 0 <= low < high, got {self.height_range!r}")
             object.__setattr__(self, "height_range", (lo, hi))
-        for name in ("back_weight", "contrast_weight", "contrast_px", "silhouette_margin_px", "structure_px", "tophat_window", "end_margin", "top_margin"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"`{name}` must be >= 0, got {getattr(self, name)}")
+        for name in ("back_weight", "contrast_weight", "contrast_px", "silhouette_margin_px", "tophat_window", "end_margin",
+                     "top_margin", "region_power", "continuation_weight"):
+            as_scalar(name, getattr(self, name), nonnegative=True)

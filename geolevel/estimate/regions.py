@@ -117,6 +117,34 @@ def structure_mask(camera, camera_from_container, container, box, half_width_px:
     back half of a level some millimetres below the brim lies on the front of the rim) would
     score the container instead of the liquid. The edges are built in the container's own
     frame: they do not depend on gravity.
+
+    Parameters
+    ----------
+    camera : Camera
+    camera_from_container : (4, 4) array
+    container : Container
+    box : (x0, y0, x1, y1) ints
+        The crop (`Region.box`).
+    half_width_px : float
+        Half width of the band drawn along each edge.
+    n : int
+        Points per edge loop.
+
+    Returns
+    -------
+    (y1 - y0, x1 - x0) bool array
+
+    Examples
+    --------
+    >>> from geolevel import Camera
+    >>> from geolevel.container import cylinder
+    >>> from geolevel.transforms import invert, look_at
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> T = invert(look_at([0, -0.4, 0.2], [0, 0, 0.05]))
+    >>> m = structure_mask(cam, T, c, (0, 0, 640, 480), 2.0)
+    >>> m.shape, bool(0.0 < m.mean() < 0.1)
+    ((480, 640), True)
     """
     import cv2
 

@@ -73,6 +73,9 @@ from .result import GlassEstimate, failure
 
 SOLVERS = ("gauss-newton", "ipopt")
 
+#: Factor of a glass estimate's confidence when its liquid level is only `WEAK`ly supported.
+WEAK_LIQUID_CONFIDENCE = 0.7
+
 #: Levenberg-Marquardt stops on a step below this (m for the position, relative for radius and
 #: height, rad for the taper: 1e-7 is 0.1 micrometre on a 10 cm glass) ...
 LM_STEP_TOL = 1e-7
@@ -698,7 +701,7 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
         model_kp[4] = np.nan
     conf = math.exp(-rms / (2 * opt.robust_scale_px)) * (0.8 if taper_status == R.PRIOR else 1.0) * float(evidence.score)
     if qs["liquid"] == R.WEAK:
-        conf *= 0.7
+        conf *= WEAK_LIQUID_CONFIDENCE
     diagnostics["lift_ms"] = (time.perf_counter() - t0) * 1e3
     return GlassEstimate(status=R.OK, reason="", confidence=float(np.clip(conf, 0, 1)), radius=r1, bottom_radius=r0, height=h,
                          taper=th, wall=opt.wall, bottom=opt.bottom, contact_height=z_c, liquid_height=liquid_h,

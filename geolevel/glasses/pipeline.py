@@ -22,7 +22,7 @@ from ..errors import DTypeError
 from ..pose.plane import Plane
 from . import result as R
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
-from .lifting import LiftOptions, lift_glass
+from .lifting import WEAK_LIQUID_CONFIDENCE, LiftOptions, lift_glass
 from .result import GlassEstimate, failure
 
 #: Level hypotheses kept this far (m) below the lifted rim: the lifted height is ~1.5 % off (1-2 mm)
@@ -83,16 +83,18 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         # (an empty glass's base, the rim), so the level is not reported on its word.
         qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
         why = f"the contact-line estimator found no level ({lv.status}: {lv.reason})"
+        conf = est.confidence * (1.0 if est.quantity_status.get("liquid") == R.WEAK else WEAK_LIQUID_CONFIDENCE)
         if keep_keypoint_level:
             qs["liquid"] = R.WEAK
             qr["liquid"] = f"fluid keypoint only: {why}"
-            return replace(est, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
+            return replace(est, confidence=conf, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
         diag["keypoint_liquid_height"] = est.liquid_height
         qs["liquid"] = R.NOT_SEEN
         qr["liquid"] = f"no liquid line: {why}; empty, brimful or hidden"
         kp = est.keypoints.copy()
         kp[4] = np.nan
-        return replace(est, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp,
+        std = {k: v for k, v in est.std.items() if k != "contact_height"}
+        return replace(est, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp, std=std,
                        quantity_status=qs, quantity_reason=qr, diagnostics=diag)
     diag["level_source"] = "contact_line"
     diag["keypoint_liquid_height"] = est.liquid_height

@@ -120,7 +120,7 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
         out[k] = _ambiguity_check(camera, containers[k], fit, every[i], opt) if n_turns > 1 else fit
     if opt.tilt_probe_deg > 0:
         for k in todo:
-            if rests[k] == "standing" and _round_upright(containers[k], starts[k][0]) and out[k].ok:
+            if isinstance(rests[k], str) and rests[k] == "standing" and _round_upright(containers[k], starts[k][0]) and out[k].ok:
                 out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt)
     return out
 
@@ -144,7 +144,7 @@ def _ambiguity_check(camera, container, best: PoseRefinement, fits, opt: RefineO
 
 
 def _outline_iou(camera, container, camera_from_a, camera_from_b) -> float:
-    """Intersection over union of two poses' image outlines (rasterized at 1/4 px)."""
+    """Intersection over union of two poses' image outlines (a 1-px raster, vertices at 1/4 px)."""
     import cv2
 
     from ..projection import silhouette_polygon

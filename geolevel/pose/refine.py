@@ -195,7 +195,7 @@ class RefineOptions:
         for name in ("search_radius", "grid_step", "grid_yaw_step", "coarse_scale", "fine_scale", "blur_px", "canny_high", "truncate_px",
                      "loss_scale_px", "spacing_px", "inlier_px", "max_position_std"):
             as_scalar(name, getattr(self, name), positive=True)
-        if not 0.0 <= self.tilt_probe_deg < 45.0:
+        if not 0.0 <= as_scalar("tilt_probe_deg", self.tilt_probe_deg, nonnegative=True) < 45.0:
             raise InputError(f"`tilt_probe_deg` must be in [0, 45), got {self.tilt_probe_deg}")
         for name in ("search_yaw", "canny_low", "loop_weight", "min_inlier_fraction", "min_support", "support_margin"):
             as_scalar(name, getattr(self, name), nonnegative=True)

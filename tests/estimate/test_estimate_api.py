@@ -125,6 +125,34 @@ def test_options_validation():
         EstimatorOptions(generators=2)
 
 
+@pytest.mark.parametrize("kw, match", [({"background_agreement": 0.0}, "background_agreement"),
+                                       ({"background_agreement": "0.5"}, "background_agreement"),
+                                       ({"background_px": -1}, "background_px"), ({"background_px": True}, "background_px"),
+                                       ({"background_px": 2.5}, "background_px"), ({"structure_px": 1e6}, "structure_px"),
+                                       ({"structure_px": "2"}, "structure_px"), ({"both_halves": "no"}, "both_halves"),
+                                       ({"rectify": 1}, "rectify"), ({"back_weight": -0.1}, "back_weight"),
+                                       ({"min_points": 0}, "min_points")])
+def test_option_errors_name_the_option(kw, match):
+    with pytest.raises((InputError, DTypeError), match=match):
+        EstimatorOptions(**kw)
+
+
+def test_numpy_scalars_are_options_too():
+    opt = EstimatorOptions(background_px=np.int64(12), both_halves=np.bool_(False), structure_px=np.float32(2.0))
+    assert opt.background_px == 12 and not opt.both_halves
+
+
+def test_a_faint_liquid_is_refused_rather_than_misread():
+    # A tint of a few Delta E against a textured background: the level does not stand out of
+    # the profile, and the estimator says so instead of picking a texture edge.
+    c = _beaker()
+    T = _pose(25.0)
+    for seed in range(3):
+        img = draw_liquid(CAM, c, T, 0.05, np.random.default_rng(seed), tint=(4, -1.5, -2))
+        est = estimate_level(img, CAM, c, T)
+        assert (not est.ok and est.status == "no_edge" and "stands out" in est.reason) or abs(est.height - 0.05) < 1e-3
+
+
 def test_estimate_levels_orders_and_occludes():
     c = _beaker()
     T_near = _pose(25.0, dist=0.35)

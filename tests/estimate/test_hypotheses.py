@@ -62,3 +62,37 @@ def test_back_half_not_counted_from_below_the_surface():
     b, _, _ = score_curves(ev, curves, visible, EstimatorOptions(both_halves=False), back_ok=False)
     np.testing.assert_allclose(a, b, rtol=1e-6)
     assert n[0] == curves.front[0].sum()
+
+
+def _flat_curves(rows, x0=10.0, x1=30.0, n=16):
+    """Closed curves that are flat segments from (x0, row) to (x1, row) and back: one per row."""
+    from geolevel.estimate.hypotheses import CurveSet
+
+    xs = np.concatenate([np.linspace(x0, x1, n // 2), np.linspace(x1, x0, n // 2)])
+    xy = np.stack([np.broadcast_to(xs, (len(rows), n)), np.broadcast_to(np.asarray(rows, float)[:, None], (len(rows), n))], axis=-1)
+    z = np.zeros(xy.shape[:2] + (3,))
+    return CurveSet(xy.copy(), np.zeros_like(xy), np.ones(xy.shape[:2], bool), z)
+
+
+def test_upper_envelopes_give_the_top_row_per_column():
+    from geolevel.estimate.hypotheses import upper_envelopes
+
+    env = upper_envelopes(_flat_curves([30.0, 20.5]), (0, 0, 40, 50))
+    assert env.shape == (2, 40)
+    np.testing.assert_allclose(env[:, 10:31], [[30.0] * 21, [20.5] * 21])
+    assert np.all(np.isnan(env[:, :10])) and np.all(np.isnan(env[:, 31:]))
+
+
+def test_region_split_peaks_where_the_colour_changes():
+    from geolevel.estimate.evidence import Evidence
+    from geolevel.estimate.hypotheses import region_split_scores, upper_envelopes
+
+    rows = np.arange(45.0, 4.0, -2.0)  # levels rising: 45, 43, ..., 5
+    env = upper_envelopes(_flat_curves(rows), (0, 0, 40, 50))
+    ch = np.zeros((50, 40, 3), np.float32)
+    ch[25:] = 3.0  # the liquid below row 25
+    ev = Evidence(np.array([0, 0]), ch, *(np.zeros((50, 40), np.float32),) * 3)
+    mask = np.zeros((50, 40), bool)
+    mask[:, 10:31] = True
+    split = region_split_scores(ev, rows, env, mask)
+    assert rows[int(np.argmax(split))] == 25.0

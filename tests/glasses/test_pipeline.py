@@ -50,6 +50,7 @@ def test_no_line_means_no_level_not_the_keypoints_guess():
     assert out.quantity_reason["liquid"].startswith("no liquid line: the contact-line estimator found no level (no_edge")
     assert out.diagnostics["keypoint_liquid_height"] == est.liquid_height
     assert np.all(np.isnan(out.keypoints[4])) and np.all(np.isfinite(out.keypoints[:4]))
+    assert "contact_height" not in out.std
     assert out.diagnostics["contact_line"]["status"] == "no_edge"
 
 
@@ -59,6 +60,7 @@ def test_a_trusted_keypoint_model_keeps_its_level_as_weak():
     out = refine_with_contact_line(blank, CAM, TABLE, est, keep_keypoint_level=True)
     assert out.liquid_height == est.liquid_height
     assert out.quantity_status["liquid"] == R.WEAK
+    assert est.quantity_status["liquid"] == R.FITTED and out.confidence == pytest.approx(0.7 * est.confidence)
     assert out.quantity_reason["liquid"].startswith("fluid keypoint only: the contact-line estimator found no level (no_edge")
 
 

@@ -126,3 +126,12 @@ def test_a_symmetric_turn_is_not_an_ambiguity():
     b = pose_from_position([0.0, 0.5], TABLE, square, yaw=np.pi / 2)
     best = _fit(a, 0.6)
     assert _ambiguity_check(CAM, square, best, [best, _fit(b, 0.6)], RefineOptions()) is best
+
+
+def test_a_rest_given_as_a_rotation_is_taken():
+    # The tilt probe only concerns the named "standing" rest; a rotation matrix passes through.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.01, 0.45], TABLE, beaker)
+    img, boxes = _draw([beaker], [truth])
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, rests=[np.eye(3)])
+    assert fit.ok, fit.reason

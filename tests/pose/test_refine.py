@@ -179,6 +179,12 @@ def test_options_are_validated():
         RefineOptions(canny_low=90.0, canny_high=50.0)
     with pytest.raises(DTypeError, match="`grid_search` must be a bool"):
         RefineOptions(grid_search=1)
+    with pytest.raises(InputError, match="`tilt_probe_deg` must be in"):
+        RefineOptions(tilt_probe_deg=60.0)
+    with pytest.raises((InputError, DTypeError), match="tilt_probe_deg"):
+        RefineOptions(tilt_probe_deg="10")
+    with pytest.raises(InputError, match="support_margin"):
+        RefineOptions(support_margin=-0.1)
 
 
 def test_edge_evidence_shapes_and_roi():
