@@ -155,6 +155,19 @@ def as_image(name: str, value) -> np.ndarray:
     return value
 
 
+def unit_float(image: np.ndarray) -> np.ndarray:
+    """An image of `as_image`'s dtypes as float32 in [0, 1]: uint8 / 255, uint16 / 65535, floats as they are.
+
+    Examples
+    --------
+    >>> unit_float(np.array([[0, 65535]], np.uint16)).tolist(), unit_float(np.array([[255]], np.uint8)).tolist()
+    ([[0.0, 1.0]], [[1.0]])
+    """
+    if np.issubdtype(image.dtype, np.integer):
+        return image.astype(np.float32) / np.float32(np.iinfo(image.dtype).max)
+    return image.astype(np.float32)
+
+
 def choice(name: str, value, allowed) -> str:
     """``value`` if it is one of ``allowed``, else an error listing them.
 

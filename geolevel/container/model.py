@@ -243,7 +243,8 @@ class Container:
         """Inner-wall points where level surfaces at ``heights`` (m) meet the side, vectorized.
 
         ``n`` generators around the wall; NaN where a surface meets the bottom or the opening
-        instead. Mesh containers have no generators: their points come from exact sections.
+        instead. Mesh containers have no generators: their points come from exact sections, and
+        their normals are the sections' outward normals in the level plane.
 
         Returns
         -------
@@ -270,6 +271,11 @@ class Container:
             sec = self.cavity.section(u, off, n)
             if not sec.empty:
                 pts[j] = sec.points
+                # The loop runs counter-clockwise seen from up: tangent x up points out of the
+                # cavity, in the level plane (the wall's slope is not in it).
+                t = np.roll(sec.points, -1, axis=0) - np.roll(sec.points, 1, axis=0)
+                out = np.cross(t, u)
+                nrm[j] = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
         return pts, nrm
 
     def heights_of(self, points_in_container, up=UPRIGHT) -> np.ndarray:

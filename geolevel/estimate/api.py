@@ -28,7 +28,7 @@ from ..fitting import CubicBezierModel, parabolic_peaks, ransac
 from ..projection import front_half
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_direction, as_image
+from ..validate import as_direction, as_image, as_points
 from . import result as R
 from .background import background_check
 from .evidence import evidence, oriented_response
@@ -89,6 +89,8 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     """
     opt = options or EstimatorOptions()
     img, T, up_c = _check(image, camera, container, camera_from_container, up_in_camera)
+    occluders = [as_points(f"occluders[{i}]", o, 2) for i, o in enumerate(occluders)]
+    behind = [as_points(f"behind[{i}]", o, 2) for i, o in enumerate(behind)]
     v, _ = container.outer_mesh(32)
     depth = apply(T, v)[:, 2]
     if np.all(depth <= MIN_DEPTH_M):
@@ -305,8 +307,6 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     >>> round(level_from_line(cam, T, c, xy[front]) * 1e3, 3)
     40.0
     """
-    from ..validate import as_points
-
     T = as_rigid("camera_from_container", camera_from_container)
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)

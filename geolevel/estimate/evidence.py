@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..validate import unit_float
+
 #: Lightness z-score above which a pixel is a specular highlight and is clipped.
 HIGHLIGHT_Z = 2.5
 #: Exponent p of the orientation agreement: a gradient at angle theta to the curve normal
@@ -68,7 +70,7 @@ def rectify(crop_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
-    """``(h, w, 3)`` float32 CIELAB (L in 0-100) of an RGB crop, uint8 or float in [0, 1].
+    """``(h, w, 3)`` float32 CIELAB (L in 0-100) of an RGB crop, uint8, uint16 or float in [0, 1].
 
     Examples
     --------
@@ -77,7 +79,7 @@ def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
     """
     import cv2
 
-    f = crop_rgb.astype(np.float32) / (255.0 if crop_rgb.dtype == np.uint8 else 1.0)
+    f = unit_float(crop_rgb)
     return cv2.cvtColor(f, cv2.COLOR_RGB2Lab)
 
 
@@ -96,8 +98,8 @@ def _normalise(lab: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def plain(crop_rgb: np.ndarray) -> np.ndarray:
-    """The crop's RGB as float32 channels in [0, 1] (rectification switched off)."""
-    return crop_rgb.astype(np.float32) / (255.0 if crop_rgb.dtype == np.uint8 else 1.0) * 10.0
+    """The crop's RGB as float32 channels, 10 x [0, 1] (rectification switched off)."""
+    return unit_float(crop_rgb) * 10.0
 
 
 def evidence(image: np.ndarray, box, mask: np.ndarray | None, rectified: bool = True) -> Evidence:

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_matrix, as_scalar
+from ..validate import as_image, as_int, as_matrix, as_scalar, unit_float
 from .evidence import GlassEvidence
 
 #: SPILL's crop: the network's input side (px) and the padding on each side (share of the box).
@@ -199,8 +199,7 @@ class OnnxKeypointModel:
         img = as_image("image", image)
         if img.ndim == 2:
             img = np.repeat(img[..., None], 3, axis=2)
-        scale = 255.0 if img.dtype == np.uint8 else 1.0
-        c = cv2.warpAffine(img.astype(np.float32) / scale, crop_affine(bbox), (CROP_SIZE, CROP_SIZE), flags=cv2.INTER_LINEAR,
+        c = cv2.warpAffine(unit_float(img), crop_affine(bbox), (CROP_SIZE, CROP_SIZE), flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         c = (c - np.array(self.options.mean, np.float32)) / np.array(self.options.std, np.float32)
         return np.ascontiguousarray(c.transpose(2, 0, 1)[None], dtype=np.float32)

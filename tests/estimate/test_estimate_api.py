@@ -184,3 +184,32 @@ def test_height_range_bounds_the_choice_only():
 def test_height_range_validation(rng_value, match):
     with pytest.raises(InputError, match=match):
         EstimatorOptions(height_range=rng_value)
+
+
+def test_a_mesh_container_is_read_like_its_parametric_twin():
+    # Mesh entries (CAD files) have no generators: their wall normals come from the sections.
+    from geolevel.container import from_mesh
+
+    c = _beaker()
+    mesh = from_mesh("m", *c.outer_mesh(64), *c.cavity_mesh(64), extra={"material": "polystyrene"})
+    T = _pose(25.0)
+    img = _liquid_image(c, T, 0.04, np.random.default_rng(0))
+    est = estimate_level(img, CAM, mesh, T)
+    assert est.ok, est.reason
+    assert abs(est.height - 0.04) < 1.0e-3
+
+
+def test_a_uint16_image_is_read_like_its_uint8_copy():
+    c = _beaker()
+    T = _pose(25.0)
+    img = _liquid_image(c, T, 0.04, np.random.default_rng(1))
+    a, b = estimate_level(img, CAM, c, T), estimate_level(img.astype(np.uint16) * 257, CAM, c, T)
+    assert a.ok and b.ok and abs(a.height - b.height) < 1e-4
+
+
+def test_outlines_with_nan_are_an_error_naming_them():
+    c = _beaker()
+    T = _pose(25.0)
+    img = np.full((480, 640, 3), 128, np.uint8)
+    with pytest.raises(InputError, match=r"occluders\[0\]"):
+        estimate_level(img, CAM, c, T, occluders=[np.array([[0.0, 0.0], [np.nan, 5.0], [5.0, 5.0]])])
