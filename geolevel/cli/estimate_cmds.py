@@ -23,6 +23,8 @@ def _result_dict(container, est) -> dict:
         "bezier": None if est.bezier is None else est.bezier.tolist(),
         "liquid_h_bezier_mm": None if est.height_from_bezier is None else est.height_from_bezier * 1e3,
         "curve_agreement_px": est.curve_agreement_px,
+        # What the confidence rests on (the second peak, region split, background check...).
+        "diagnostics": {k: (v if isinstance(v, (bool, str)) or v is None else float(v)) for k, v in (est.diagnostics or {}).items()},
     }
 
 

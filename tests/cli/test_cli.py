@@ -64,6 +64,7 @@ def test_estimate_writes_json_and_overlay(fixture_frame, tmp_path):
         assert r["status"] in ("ok", "occluded", "no_edge", "too_small")
         if r["status"] == "ok":
             assert r["liquid_h_mm"] > 0 and r["volume_ml"] > 0 and len(r["contact_line"]) > 5
+            assert {"peak_ratio", "region_support", "snr"} <= set(r["diagnostics"])
 
 
 def test_estimate_needs_a_pose_per_container(fixture_frame, capsys):
