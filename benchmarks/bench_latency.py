@@ -1,4 +1,4 @@
-"""Latency of the estimator on one core: per stage, per container, per image with 1, 4 and 8 containers.
+"""Latency of the estimator on one core: per stage, per container, per image with 1, 4 and 8 containers, repeated reads.
 
 Images and poses come from a rendered dataset (ground-truth poses); for the 4- and 8-container
 figures, catalog containers are stood on the table of each image on a grid in front of the
@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from geolevel import catalog  # noqa: E402
 from geolevel.dataset import Dataset  # noqa: E402
-from geolevel.estimate.api import estimate_levels  # noqa: E402
+from geolevel.estimate.api import estimate_levels, prepare_levels, read_level  # noqa: E402
 
 cv2.setNumThreads(1)
 
@@ -117,6 +117,18 @@ def main(argv=None) -> int:
     img_ms, cont_ms = run(gt, args.repeat)
     out["ground_truth_scenes"] = {"ms_per_image": round(img_ms, 1), "ms_per_container": round(cont_ms, 1),
                                   "containers": int(sum(len(p) for _, p in gt))}
+    # A fixed camera over the same containers: the geometry prepared once, each frame only read.
+    reads = []
+    for frame, placements in gt:
+        prepared = prepare_levels(frame.camera, placements, frame.instances[0].up_in_camera)
+        best = np.inf
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            for p in prepared:
+                read_level(frame.rgb, p)
+            best = min(best, time.perf_counter() - t0)
+        reads.append(best * 1e3 / len(placements))
+    out["prepared_reads"] = {"ms_per_container": round(float(np.median(reads)), 1)}
     for n in (1, 4, 8):
         fp = [(f, grid_placements(f, n, pool)) for f in frames]
         fp = [(f, pl) for f, pl in fp if pl is not None]
@@ -143,6 +155,8 @@ def main(argv=None) -> int:
     print(f"{args.dataset} [{args.split}], {len(frames)} images, one thread, fastest of {args.repeat}")
     g = out["ground_truth_scenes"]
     print(f"  rendered scenes ({g['containers']} containers): {g['ms_per_image']} ms/image, {g['ms_per_container']} ms/container (median)")
+    print(f"  rendered scenes, geometry prepared once (prepare_level), each frame read: "
+          f"{out['prepared_reads']['ms_per_container']} ms/container (median)")
     for n in (1, 4, 8):
         r = out[f"{n}_containers"]
         print(f"  {n} container(s) per image: {r['ms_per_image']} ms/image, {r['ms_per_container']} ms/container (median)")

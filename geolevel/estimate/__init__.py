@@ -7,8 +7,9 @@ Examples
 False
 """
 
-from .api import estimate_level, estimate_levels, level_from_line
+from .api import PreparedLevel, estimate_level, estimate_levels, level_from_line, prepare_level, prepare_levels, read_level
 from .options import BezierOptions, EstimatorOptions
 from .result import LevelEstimate
 
-__all__ = ["BezierOptions", "EstimatorOptions", "LevelEstimate", "estimate_level", "estimate_levels", "level_from_line"]
+__all__ = ["BezierOptions", "EstimatorOptions", "LevelEstimate", "PreparedLevel", "estimate_level", "estimate_levels",
+           "level_from_line", "prepare_level", "prepare_levels", "read_level"]

@@ -17,7 +17,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,9 +32,9 @@ from ..validate import as_direction, as_image, as_points
 from . import result as R
 from .background import background_check
 from .evidence import evidence, oriented_response
-from .hypotheses import outside_response, project_curves, region_split_scores, score_curves, seen_offset, upper_envelopes
+from .hypotheses import CurveSet, SplitIndex, outside_response, project_curves, region_split_scores, score_curves, seen_offset, split_index, upper_envelopes
 from .options import EstimatorOptions
-from .regions import region, structure_mask
+from .regions import Region, region, structure_mask
 from .result import LevelEstimate, failure
 
 #: A peak is "another level" when it lies farther than this (m) from the best one.
@@ -45,21 +45,122 @@ _BEHIND_PENALTY = 0.6
 _MIN_SNR = 3.0
 
 
-def _check(image, camera, container, camera_from_container, up_in_camera):
+def _check_image(image, camera):
     img = as_image("image", image)
+    if img.shape[:2] != (camera.height, camera.width):
+        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    return img
+
+
+def _check_geometry(camera, container, camera_from_container, up_in_camera):
     if not isinstance(camera, Camera):
         raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
     if not isinstance(container, Container):
         raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
-    if img.shape[:2] != (camera.height, camera.width):
-        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
     T = as_rigid("camera_from_container", camera_from_container)
     up = T[:3, 2].copy() if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     C = invert(T)[:3, 3]
     hits = container.intersect_outer(C[None, :], np.array([[0.0, 0.0, 1.0]]))
     if hits.hit[0] and hits.t_near[0] <= 0 <= hits.t_far[0]:
         raise InputError("`camera_from_container` puts the camera inside the container")
-    return img, T, up
+    return T, up
+
+
+@dataclass(frozen=True)
+class PreparedLevel:
+    """What the estimate of one posed container needs that does not depend on the image.
+
+    Its region and the background beside it, its own rim and bottom edges, the level hypotheses'
+    projected curves and the pixels each calls liquid: `prepare_level` makes it once for a
+    camera and a pose, `read_level` reads any number of images with it (a fixed camera over a
+    rack, a container watched while it fills).
+
+    Attributes
+    ----------
+    camera : Camera
+    container : Container
+    camera_from_container : (4, 4) float64 array
+    up_in_camera, up_in_container : (3,) float64 arrays
+    options : EstimatorOptions
+    region : Region
+    keep : (h, w) float32 array or None
+        1 off the container's own edges, 0 on them (`structure_mask`); None when not used.
+    max_height : float
+        Brim height (m) along up.
+    camera_height : float
+        The camera's height (m) above the inner bottom along up.
+    heights : (J,) float64 array
+        The coarse level hypotheses (m).
+    curves : CurveSet
+        Their contact curves as seen.
+    split : SplitIndex or None
+        The region split's geometry; None when ``options.region_weight`` is 0.
+    """
+
+    camera: Camera
+    container: Container
+    camera_from_container: np.ndarray
+    up_in_camera: np.ndarray
+    up_in_container: np.ndarray
+    options: EstimatorOptions
+    region: Region
+    keep: np.ndarray | None
+    max_height: float
+    camera_height: float
+    heights: np.ndarray
+    curves: CurveSet
+    split: SplitIndex | None
+
+
+def prepare_level(camera: Camera, container: Container, camera_from_container, up_in_camera=None,
+                  options: EstimatorOptions | None = None, occluders=(), behind=()):
+    """The image-free part of `estimate_level`: a `PreparedLevel`, or the `LevelEstimate` failure.
+
+    Parameters are `estimate_level`'s without the image. A failure here (the container behind
+    the camera, out of view, hidden, too small, unable to hold liquid) holds for every image.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> from geolevel.transforms import invert, look_at
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> beaker = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> prep = prepare_level(cam, beaker, invert(look_at([0, -0.4, 0.2], [0, 0, 0.05])))
+    >>> frames = [np.full((480, 640, 3), v, np.uint8) for v in (100, 150)]
+    >>> [read_level(f, prep).status for f in frames]
+    ['no_edge', 'no_edge']
+    """
+    opt = options or EstimatorOptions()
+    if not isinstance(opt, EstimatorOptions):
+        raise DTypeError(f"`options` must be EstimatorOptions, got {type(opt).__name__}")
+    T, up_c = _check_geometry(camera, container, camera_from_container, up_in_camera)
+    occluders = [as_points(f"occluders[{i}]", o, 2) for i, o in enumerate(occluders)]
+    behind = [as_points(f"behind[{i}]", o, 2) for i, o in enumerate(behind)]
+    v, _ = container.outer_mesh(32)
+    depth = apply(T, v)[:, 2]
+    if np.all(depth <= MIN_DEPTH_M):
+        return failure(R.BEHIND_CAMERA, "the container is behind the camera")
+    if np.any(depth <= MIN_DEPTH_M):
+        return failure(R.OUT_OF_VIEW, "the container reaches behind the camera plane")
+    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind, beside_px=opt.background_px)
+    if reg is None:
+        return failure(R.OUT_OF_VIEW, "the container's outline misses the image")
+    if reg.usable.sum() < 50:
+        return failure(R.TOO_SMALL if reg.visible_fraction > 0.5 else R.OCCLUDED,
+                       f"only {int(reg.usable.sum())} usable pixels (visible fraction {reg.visible_fraction:.2f})")
+    up_in = T[:3, :3].T @ up_c
+    hmax = container.max_height(up_in)
+    if hmax <= 0:
+        return failure(R.NO_EDGE, "the container cannot hold liquid in this orientation (its opening faces down)")
+    # The rim and the bottom are edges of the container itself: no evidence of the liquid.
+    keep = (~structure_mask(camera, T, container, reg.box, opt.structure_px)).astype(np.float32) if opt.structure_px > 0 else None
+    # The camera below the surface sees the back half through the liquid body: it does not count.
+    cam_height = float(up_in @ invert(T)[:3, 3]) - container.inner_bottom(up_in)
+    heights = np.minimum(np.arange(0.0, hmax + 0.5 * opt.height_step, opt.height_step), hmax)
+    curves = project_curves(camera, T, container, heights, up_in, opt)
+    # The liquid changes how the container's inside looks: which pixels each level calls liquid.
+    split = split_index(upper_envelopes(curves, reg.box), reg.mask) if opt.region_weight > 0 else None
+    return PreparedLevel(camera, container, T, up_c, up_in, opt, reg, keep, float(hmax), cam_height, heights, curves, split)
 
 
 def estimate_level(image, camera: Camera, container: Container, camera_from_container, up_in_camera=None,
@@ -87,40 +188,43 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     LevelEstimate
         ``status == "ok"`` with height, volume, contact line and confidence, or the reason.
     """
-    opt = options or EstimatorOptions()
-    img, T, up_c = _check(image, camera, container, camera_from_container, up_in_camera)
-    occluders = [as_points(f"occluders[{i}]", o, 2) for i, o in enumerate(occluders)]
-    behind = [as_points(f"behind[{i}]", o, 2) for i, o in enumerate(behind)]
-    v, _ = container.outer_mesh(32)
-    depth = apply(T, v)[:, 2]
-    if np.all(depth <= MIN_DEPTH_M):
-        return failure(R.BEHIND_CAMERA, "the container is behind the camera")
-    if np.any(depth <= MIN_DEPTH_M):
-        return failure(R.OUT_OF_VIEW, "the container reaches behind the camera plane")
-    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind, beside_px=opt.background_px)
-    if reg is None:
-        return failure(R.OUT_OF_VIEW, "the container's outline misses the image")
-    if reg.usable.sum() < 50:
-        return failure(R.TOO_SMALL if reg.visible_fraction > 0.5 else R.OCCLUDED,
-                       f"only {int(reg.usable.sum())} usable pixels (visible fraction {reg.visible_fraction:.2f})")
-    up_in = T[:3, :3].T @ up_c
-    hmax = container.max_height(up_in)
-    if hmax <= 0:
-        return failure(R.NO_EDGE, "the container cannot hold liquid in this orientation (its opening faces down)")
-    ev = evidence(img, reg.box, reg.mask, rectified=opt.rectify)
-    if opt.structure_px > 0:
-        # The rim and the bottom are edges of the container itself: no evidence of the liquid.
-        keep = (~structure_mask(camera, T, container, reg.box, opt.structure_px)).astype(np.float32)
-        ev = replace(ev, jxx=ev.jxx * keep, jxy=ev.jxy * keep, jyy=ev.jyy * keep)
-    # The camera below the surface sees the back half through the liquid body: it does not count.
-    cam_height = float(up_in @ invert(T)[:3, 3]) - container.inner_bottom(up_in)
+    img = as_image("image", image)
+    prepared = prepare_level(camera, container, camera_from_container, up_in_camera, options, occluders, behind)
+    return read_level(img, prepared)
 
-    def raw_scores(hs):
-        curves = project_curves(camera, T, container, hs, up_in, opt)
+
+def read_level(image, prepared) -> LevelEstimate:
+    """The level in ``image`` of a container prepared by `prepare_level` (its failure passes through).
+
+    Parameters
+    ----------
+    image : (H, W, 3) or (H, W) array
+        RGB image from the prepared camera.
+    prepared : PreparedLevel or LevelEstimate
+
+    Returns
+    -------
+    LevelEstimate
+    """
+    if isinstance(prepared, LevelEstimate):
+        return prepared
+    if not isinstance(prepared, PreparedLevel):
+        raise DTypeError(f"`prepared` must come from prepare_level, got {type(prepared).__name__}")
+    p = prepared
+    camera, container, T, up_c, up_in, opt, reg = p.camera, p.container, p.camera_from_container, p.up_in_camera, \
+        p.up_in_container, p.options, p.region
+    hmax, cam_height = p.max_height, p.camera_height
+    img = _check_image(image, camera)
+    ev = evidence(img, reg.box, reg.mask, rectified=opt.rectify)
+    if p.keep is not None:
+        ev = replace(ev, jxx=ev.jxx * p.keep, jxy=ev.jxy * p.keep, jyy=ev.jyy * p.keep)
+
+    def raw_scores(hs, curves=None):
+        curves = project_curves(camera, T, container, hs, up_in, opt) if curves is None else curves
         return curves, *score_curves(ev, curves, reg.visible, opt, back_ok=hs < cam_height)
 
-    heights = np.minimum(np.arange(0.0, hmax + 0.5 * opt.height_step, opt.height_step), hmax)
-    curves, e, c, n = raw_scores(heights)
+    heights = p.heights
+    curves, e, c, n = raw_scores(heights, p.curves)
     # The inner bottom and the rim are edges of every container, full or empty: hypotheses
     # there would always win, so the level is searched between them.
     interior = (heights >= opt.end_margin) & (heights <= hmax - opt.top_margin)
@@ -142,10 +246,10 @@ def estimate_level(image, camera: Camera, container: Container, camera_from_cont
     edge = np.where(usable, raw - base, -np.inf)
     region_w = np.ones_like(heights)
     split = np.zeros_like(heights)
-    if opt.region_weight > 0:
+    if p.split is not None:
         # The liquid changes how the container's inside looks: a level that splits its pixels
         # into two unlike regions is preferred over an edge of the bottom or the rim.
-        split = region_split_scores(ev, heights, upper_envelopes(curves, reg.box), reg.mask)
+        split = region_split_scores(ev, p.split)
         top = split[usable].max() if np.any(usable) else 0.0
         if top > 0:
             region_w = (1.0 - opt.region_weight) + opt.region_weight * (np.clip(split / top, 0.0, 1.0) ** opt.region_power)
@@ -352,8 +456,18 @@ def estimate_levels(image, camera: Camera, placements, up_in_camera=None, option
     -------
     list of LevelEstimate, in the order of ``placements``
     """
+    img = as_image("image", image)
+    return [read_level(img, p) for p in prepare_levels(camera, placements, up_in_camera, options)]
+
+
+def prepare_levels(camera: Camera, placements, up_in_camera=None, options: EstimatorOptions | None = None) -> list:
+    """`prepare_level` for all containers of a scene, each hidden in part by the nearer ones.
+
+    Returns
+    -------
+    list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
+    image with ``[read_level(image, p) for p in prepared]``.
+    """
     items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
-    out = []
-    for (c, T), (occ, far) in zip(items, outlines_by_depth(camera, items)):
-        out.append(estimate_level(image, camera, c, T, up_in_camera, options, occluders=occ, behind=far))
-    return out
+    return [prepare_level(camera, c, T, up_in_camera, options, occluders=occ, behind=far)
+            for (c, T), (occ, far) in zip(items, outlines_by_depth(camera, items))]

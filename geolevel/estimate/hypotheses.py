@@ -169,30 +169,57 @@ def upper_envelopes(curves: CurveSet, box) -> np.ndarray:
     return np.where(np.isfinite(env), env, np.nan)
 
 
-def region_split_scores(ev: Evidence, heights, envelopes: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """How well each hypothesis splits the container's pixels into two unlike regions.
+@dataclass(frozen=True)
+class SplitIndex:
+    """Which pixels each hypothesis calls liquid: the geometry of the region split, image-free.
 
-    Each pixel gets the lowest hypothesis whose liquid region covers it; the score of
-    hypothesis j is the between-class separation ``n_l n_a / n^2 * |mean_l - mean_a|^2`` of the
-    rectified colours of the pixels it calls liquid and air. Pixels covered at the lowest
-    hypothesis (the base) or never (above the brim) take no part.
+    Attributes
+    ----------
+    pixels : (h, w) bool array
+        Crop pixels that take part (in the mask, covered by some hypothesis, not by the lowest).
+    first : (P,) int64 array
+        For each of those pixels (row-major order), the lowest hypothesis whose liquid covers it.
+    hypotheses : int
+        J, the number of hypotheses.
+    """
+
+    pixels: np.ndarray
+    first: np.ndarray
+    hypotheses: int
+
+
+def split_index(envelopes: np.ndarray, mask: np.ndarray) -> SplitIndex:
+    """The `SplitIndex` of hypotheses with liquid tops ``envelopes`` ``(J, w)`` over ``mask``.
+
+    Envelopes rise (smaller row) with the level: a pixel's first covering hypothesis is the
+    number of hypotheses whose liquid top is still below it, ``J - #{j : env_j <= row}``. For an
+    integer row r, env <= r exactly when ceil(env) <= r: a histogram of ceil(env) per column,
+    summed down the rows, counts them for every pixel at once.
     """
     J, w = envelopes.shape
     h_img = mask.shape[0]
     finite = np.isfinite(envelopes)
-    # Envelopes rise (smaller row) with the level: a pixel's first covering hypothesis is the
-    # number of hypotheses whose liquid top is still below it, J - #{j : env_j <= row}. For an
-    # integer row r, env <= r exactly when ceil(env) <= r: a histogram of ceil(env) per column,
-    # summed down the rows, counts them for every pixel at once.
     top = np.clip(np.ceil(np.where(finite, envelopes, h_img)), 0, h_img).astype(np.int64)  # h_img: never
     hist = np.bincount((top * w + np.arange(w)[None, :]).ravel(), minlength=(h_img + 1) * w).reshape(h_img + 1, w)
     first = J - np.cumsum(hist[:h_img], axis=0)
     covered_somewhere = finite.any(axis=0)[None, :]
     sel = mask & covered_somewhere & (first > 0) & (first < J)
-    if sel.sum() < 20:
+    return SplitIndex(sel, first[sel], J)
+
+
+def region_split_scores(ev: Evidence, index: SplitIndex) -> np.ndarray:
+    """How well each hypothesis splits the container's pixels into two unlike regions.
+
+    Each pixel gets the lowest hypothesis whose liquid region covers it (`split_index`); the
+    score of hypothesis j is the between-class separation ``n_l n_a / n^2 * |mean_l - mean_a|^2``
+    of the rectified colours of the pixels it calls liquid and air. Pixels covered at the lowest
+    hypothesis (the base) or never (above the brim) take no part.
+    """
+    J = index.hypotheses
+    if len(index.first) < 20:
         return np.zeros(J)
-    idx = first[sel]
-    feats = ev.channels[sel].astype(np.float64)
+    idx = index.first
+    feats = ev.channels[index.pixels].astype(np.float64)
     count = np.bincount(idx, minlength=J).astype(np.float64)
     sums = np.stack([np.bincount(idx, weights=feats[:, c], minlength=J) for c in range(feats.shape[1])], axis=1)
     n_l = np.cumsum(count)

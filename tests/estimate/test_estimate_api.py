@@ -213,3 +213,31 @@ def test_outlines_with_nan_are_an_error_naming_them():
     img = np.full((480, 640, 3), 128, np.uint8)
     with pytest.raises(InputError, match=r"occluders\[0\]"):
         estimate_level(img, CAM, c, T, occluders=[np.array([[0.0, 0.0], [np.nan, 5.0], [5.0, 5.0]])])
+
+
+def test_a_prepared_container_reads_each_frame_as_estimate_level_does():
+    from geolevel.estimate import prepare_level, read_level
+
+    c = _beaker()
+    T = _pose(25.0)
+    prep = prepare_level(CAM, c, T)
+    for h, seed in ((0.03, 0), (0.06, 1)):  # the same container filling up, seen twice
+        img = _liquid_image(c, T, h, np.random.default_rng(seed))
+        a, b = read_level(img, prep), estimate_level(img, CAM, c, T)
+        assert a.ok and a.height == b.height and a.confidence == b.confidence
+        np.testing.assert_array_equal(a.contact_line, b.contact_line)
+
+
+def test_prepare_failures_pass_through_and_bad_reads_are_errors():
+    from geolevel.estimate import prepare_level, read_level
+
+    c = _beaker()
+    behind = np.eye(4)
+    behind[2, 3] = -1.0
+    prep = prepare_level(CAM, c, behind)
+    assert prep.status == "behind_camera" and read_level(np.zeros((480, 640, 3), np.uint8), prep) is prep
+    ok = prepare_level(CAM, c, _pose(25.0))
+    with pytest.raises(InputError, match="the camera is 640x480"):
+        read_level(np.zeros((240, 320, 3), np.uint8), ok)
+    with pytest.raises(DTypeError, match="prepare_level"):
+        read_level(np.zeros((480, 640, 3), np.uint8), "not prepared")

@@ -85,7 +85,7 @@ def test_upper_envelopes_give_the_top_row_per_column():
 
 def test_region_split_peaks_where_the_colour_changes():
     from geolevel.estimate.evidence import Evidence
-    from geolevel.estimate.hypotheses import region_split_scores, upper_envelopes
+    from geolevel.estimate.hypotheses import region_split_scores, split_index, upper_envelopes
 
     rows = np.arange(45.0, 4.0, -2.0)  # levels rising: 45, 43, ..., 5
     env = upper_envelopes(_flat_curves(rows), (0, 0, 40, 50))
@@ -94,5 +94,5 @@ def test_region_split_peaks_where_the_colour_changes():
     ev = Evidence(np.array([0, 0]), ch, *(np.zeros((50, 40), np.float32),) * 3)
     mask = np.zeros((50, 40), bool)
     mask[:, 10:31] = True
-    split = region_split_scores(ev, rows, env, mask)
+    split = region_split_scores(ev, split_index(env, mask))
     assert rows[int(np.argmax(split))] == 25.0
