@@ -30,7 +30,7 @@ from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
 from ..validate import as_direction, as_image, as_points
 from . import result as R
-from .background import background_check
+from .background import background_check, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
 from .hypotheses import CurveSet, SplitIndex, outside_response, project_curves, region_split_scores, score_curves, seen_offset, split_index, upper_envelopes
 from .options import EstimatorOptions
@@ -272,7 +272,11 @@ def read_level(image, prepared) -> LevelEstimate:
             "continuation": float(continuation[j]), "edge_prominence": float(edge[j] / (np.median(np.abs(edge[usable])) + NORM_EPS))}
     prof = np.stack([heights, np.where(np.isfinite(score), score, np.nan)], axis=1)
     if snr < _MIN_SNR:
-        return LevelEstimate(status=R.NO_EDGE, reason=f"no level stands out (prominence {snr:.1f} MAD < {_MIN_SNR})", profile=prof)
+        d_in = inside_delta_e(ev.lab, reg.beside, reg.usable)
+        hint = no_line_hint(d_in)
+        return LevelEstimate(status=R.NO_EDGE, reason=f"no level stands out (prominence {snr:.1f} MAD < {_MIN_SNR})"
+                                                      + (f"; {hint}" if hint else ""), profile=prof,
+                             diagnostics={"snr": snr, "inside_delta_e": d_in})
     h = float(heights[j])
     if opt.subpixel:
         # Fine pass around the coarse peak, on the same normalisation and baseline.

@@ -136,3 +136,44 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
     d_liq, d_air = float(np.median(d[is_liq])), float(np.median(d[~is_liq]))
     agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
     return BackgroundCheck(d_liq, d_air, agree)
+
+
+def inside_delta_e(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarray) -> float | None:
+    """Median Delta E between the container's pixels and the background beside them, row by row.
+
+    What tells an empty container (its inside looks like the background) from one full to the
+    brim or with tinted walls, when no level line is seen; None without background beside.
+
+    Examples
+    --------
+    >>> lab = np.zeros((20, 30, 3), np.float32); lab[..., 0] = 50.0; lab[:, 10:20, 1] = 25.0
+    >>> usable = np.zeros((20, 30), bool); usable[:, 11:19] = True
+    >>> beside = np.zeros((20, 30), bool); beside[:, 2:6] = True
+    >>> inside_delta_e(lab, beside, usable)
+    25.0
+    """
+    if beside is None or not usable.any():
+        return None
+    bg = row_background(lab, beside)
+    if bg is None:
+        return None
+    ys, xs = np.nonzero(usable)
+    diff = lab[ys, xs] - bg[ys].astype(lab.dtype)
+    return float(np.median(np.sqrt((diff * diff).sum(axis=1))))
+
+
+def no_line_hint(delta_e: float | None) -> str:
+    """What a container without a visible level line may hold, from `inside_delta_e`.
+
+    Examples
+    --------
+    >>> no_line_hint(2.0)
+    'its inside looks like the background beside it (2 Delta E): empty, or a clear liquid whose line is not seen'
+    """
+    if delta_e is None:
+        return ""
+    if delta_e < DELTA_E_FLOOR:
+        return f"its inside looks like the background beside it ({delta_e:.0f} Delta E): empty, or a clear liquid whose line is not seen"
+    if delta_e > 3 * DELTA_E_FLOOR:
+        return f"its inside differs from the background beside it ({delta_e:.0f} Delta E): full to the brim, tinted walls, or the line hidden"
+    return f"its inside differs a little from the background beside it ({delta_e:.0f} Delta E)"

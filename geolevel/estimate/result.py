@@ -53,7 +53,9 @@ class LevelEstimate:
         ``region_split`` (its unnormalised value), ``visible_points``, ``coverage``,
         ``behind_fraction``, ``continuation``, ``edge_prominence`` (edge score over its median),
         ``snr`` (the level's prominence in MADs of the profile); with the background check,
-        ``delta_e_liquid``, ``delta_e_air`` and ``background_agreement`` (`background`).
+        ``delta_e_liquid``, ``delta_e_air`` and ``background_agreement`` (`background`). A
+        ``no_edge`` result whose level did not stand out carries ``snr`` and ``inside_delta_e``
+        (how far the inside is from the background beside it; its reason says what that hints).
     """
 
     status: str

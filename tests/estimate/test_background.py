@@ -55,3 +55,14 @@ def test_no_check_without_background_or_parts():
     assert background_check(lab, np.zeros_like(beside), usable, env) is None
     assert background_check(lab, beside, usable, np.full(30, 2.0)) is None  # no air part
     assert background_check(lab, beside, usable, np.full(30, np.nan)) is None  # level covers no column
+
+
+def test_the_inside_against_the_background_words_the_missing_line():
+    from geolevel.estimate.background import inside_delta_e, no_line_hint
+
+    lab, beside, usable, _ = _scene(air_tint=30.0, liquid_tint=30.0)  # tinted all the way up
+    d = inside_delta_e(lab, beside, usable)
+    assert d == pytest.approx(30.0, abs=1e-3)
+    assert "full to the brim" in no_line_hint(d)
+    assert "a little" in no_line_hint(10.0) and no_line_hint(None) == ""
+    assert inside_delta_e(lab, None, usable) is None

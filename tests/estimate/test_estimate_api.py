@@ -241,3 +241,12 @@ def test_prepare_failures_pass_through_and_bad_reads_are_errors():
         read_level(np.zeros((240, 320, 3), np.uint8), ok)
     with pytest.raises(DTypeError, match="prepare_level"):
         read_level(np.zeros((480, 640, 3), np.uint8), "not prepared")
+
+
+def test_no_line_says_what_the_inside_looks_like():
+    c = _beaker()
+    T = _pose(25.0)
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    est = estimate_level(blank, CAM, c, T)
+    assert est.status == "no_edge" and "looks like the background beside it" in est.reason
+    assert est.diagnostics["inside_delta_e"] == pytest.approx(0.0, abs=0.5)
