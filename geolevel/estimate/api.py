@@ -294,14 +294,15 @@ def read_level(image, prepared) -> LevelEstimate:
             den = a - 2 * b + cc
             if den < 0:
                 h = float(np.clip(h + 0.5 * (a - cc) / den * opt.fine_step, lo, hi))
+    final = project_curves(camera, T, container, np.array([h]), up_in, opt)  # the chosen level's curve
     if opt.background_px > 0:
         # Above the level the container must let the background through as it is beside it.
-        env = upper_envelopes(project_curves(camera, T, container, np.array([h]), up_in, opt), reg.box)[0]
+        env = upper_envelopes(final, reg.box)[0]
         chk = background_check(ev.lab, reg.beside, reg.usable, env)
         if chk is not None:
             conf *= min(1.0, chk.agreement / opt.background_agreement)
             diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)
-    line = _seen_line(camera, T, container, h, up_in, up_c, opt)
+    line = _seen_line(T, final, up_c)
     bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, opt)
     vol = container.volume(h, up_in)
     return LevelEstimate(status=R.OK, reason="", height=h, volume=vol, fill_fraction=h / hmax, confidence=conf,
@@ -350,9 +351,8 @@ def _confidence(heights, score, j, spread_of):
     return conf, float(snr)
 
 
-def _seen_line(camera, T, container, h, up_in, up_c, opt):
-    """The front half of the contact line at flat level ``h``, as seen (refraction included)."""
-    curves = project_curves(camera, T, container, np.array([h]), up_in, opt)
+def _seen_line(T, curves, up_c):
+    """The front half of the one contact curve in ``curves``, as seen (refraction included)."""
     xy, P = curves.xy[0], curves.points_in_container[0]
     ok = np.all(np.isfinite(xy), axis=1) & curves.front[0]
     if ok.sum() < 2:

@@ -130,8 +130,7 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
     if liquid.sum() < MIN_PART_PIXELS or air.sum() < MIN_PART_PIXELS:
         return None
     ys, xs = np.nonzero(liquid | air)
-    diff = lab[ys, xs] - bg[ys].astype(lab.dtype)
-    d = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2)
+    d = _delta_e(lab, bg, ys, xs)
     is_liq = liquid[ys, xs]
     d_liq, d_air = float(np.median(d[is_liq])), float(np.median(d[~is_liq]))
     agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
@@ -158,8 +157,13 @@ def inside_delta_e(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarra
     if bg is None:
         return None
     ys, xs = np.nonzero(usable)
+    return float(np.median(_delta_e(lab, bg, ys, xs)))
+
+
+def _delta_e(lab, bg, ys, xs):
+    """Delta E of the pixels ``(ys, xs)`` to their rows' background ``bg`` ``(h, 3)``."""
     diff = lab[ys, xs] - bg[ys].astype(lab.dtype)
-    return float(np.median(np.sqrt((diff * diff).sum(axis=1))))
+    return np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2)
 
 
 def no_line_hint(delta_e: float | None) -> str:
