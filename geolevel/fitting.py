@@ -101,9 +101,10 @@ _BERNSTEIN = np.array([1.0, 3.0, 3.0, 1.0])
 
 def bezier_basis(t) -> np.ndarray:
     """``(N, 4)`` cubic Bernstein basis at parameters ``t``."""
-    t = np.asarray(t, dtype=np.float64).reshape(-1, 1)
-    k = np.arange(4)
-    return _BERNSTEIN * t**k * (1 - t) ** (3 - k)
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    s = 1.0 - t
+    st = s * t
+    return np.stack([s * s * s, 3.0 * s * st, 3.0 * st * t, t * t * t], axis=1)
 
 
 @dataclass(frozen=True)
@@ -229,52 +230,55 @@ def _polyline_distance(p, poly):
 
 
 def _derivative(ctrl, t):
-    k = np.arange(3)
-    tt = t.reshape(-1, 1)
-    return (3 * np.array([1.0, 2.0, 1.0]) * tt**k * (1 - tt) ** (2 - k)) @ np.diff(ctrl, axis=0)
+    s = 1.0 - t
+    return np.stack([3.0 * s * s, 6.0 * s * t, 3.0 * t * t], axis=1) @ (ctrl[1:] - ctrl[:-1])
 
 
 def _refine_joint(ctrl, p, t, iterations):
     """Levenberg-Marquardt on control points and parameters together (Schur complement on t).
 
     Alternating control-point solves and parameter projections converge linearly and stall;
-    the joint problem has 8 + N unknowns whose normal equations reduce to an 8x8 system.
+    the joint problem has 8 + N unknowns whose normal equations reduce to an 8x8 system. The
+    x and y control coordinates are kept apart (unknowns ``[c_x (4), c_y (4)]``): their blocks
+    of the normal matrix are both ``B^T B``, and only the parameters couple them.
     """
     lam = 1e-3
-    n = len(p)
 
     def cost(c, tt):
         return float(((bezier_basis(tt) @ c - p) ** 2).sum())
 
     f = cost(ctrl, t)
+    A = np.zeros((8, 8))
+    Cm = np.empty((8, len(p)))
+    g_c = np.empty(8)
     for _ in range(iterations):
         B = bezier_basis(t)  # (N, 4)
         r = B @ ctrl - p  # (N, 2)
         d = _derivative(ctrl, t)  # (N, 2): d r_i / d t_i
-        # Unknowns: c (4 x 2, flattened row-major: c[k, dim]) and t (N). J_c for point i, dim j:
-        # d r_ij / d c_kj = B_ik. Normal-equation blocks:
-        A = np.kron(B.T @ B, np.eye(2))  # (8, 8)
-        Cm = np.zeros((8, n))  # cross terms: sum_j B_ik d_ij at (2k + j, i)
-        for j in range(2):
-            Cm[j::2, :] = B.T * d[:, j]
-        D = (d * d).sum(axis=1)  # (N,)
-        g_c = np.zeros(8)
-        for j in range(2):
-            g_c[j::2] = B.T @ r[:, j]
-        g_t = (d * r).sum(axis=1)
+        BtB = B.T @ B
+        A[:4, :4] = BtB
+        A[4:, 4:] = BtB
+        # Cross terms d r_i / d c_kj . d r_i / d t_i = B_ik d_ij, at (4 j + k, i).
+        np.multiply(B.T, d[:, 0], out=Cm[:4])
+        np.multiply(B.T, d[:, 1], out=Cm[4:])
+        D = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]  # (N,)
+        g_c[:4] = B.T @ r[:, 0]
+        g_c[4:] = B.T @ r[:, 1]
+        g_t = d[:, 0] * r[:, 0] + d[:, 1] * r[:, 1]
+        diag_a = A.diagonal().copy()
         for _ in range(8):
             Dl = D * (1 + lam) + 1e-12
-            Dl[[0, -1]] = 1e30  # the ends keep t = 0 and 1: the curve starts and ends at them
-            Al = A + lam * np.diag(np.diag(A))
-            S = Al - (Cm / Dl) @ Cm.T
-            rhs = -(g_c - Cm @ (g_t / Dl))
+            Dl[0] = Dl[-1] = 1e30  # the ends keep t = 0 and 1: the curve starts and ends at them
+            S = A - (Cm / Dl) @ Cm.T
+            S.flat[::9] += lam * diag_a
+            rhs = Cm @ (g_t / Dl) - g_c
             try:
                 dc = np.linalg.solve(S, rhs)
             except np.linalg.LinAlgError:
                 lam *= 10
                 continue
             dt = -(g_t + Cm.T @ dc) / Dl
-            c_new = ctrl + dc.reshape(4, 2)
+            c_new = ctrl + dc.reshape(2, 4).T
             t_new = np.clip(t + dt, 0.0, 1.0)
             f_new = cost(c_new, t_new)
             if f_new < f:
