@@ -17,7 +17,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,9 +30,10 @@ from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
 from ..validate import as_direction, as_image, as_points
 from . import result as R
-from .background import background_check, inside_delta_e, no_line_hint
+from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
-from .hypotheses import CurveSet, SplitIndex, outside_response, project_curves, region_split_scores, score_curves, seen_offset, split_index, upper_envelopes
+from .hypotheses import (CurveSet, ScorePlan, SplitIndex, outside_response, plan_scores, project_curves, region_split_scores, score_curves,
+                         seen_offset, split_index, upper_envelopes)
 from .options import EstimatorOptions
 from .regions import Region, region, structure_mask
 from .result import LevelEstimate, failure
@@ -93,6 +94,10 @@ class PreparedLevel:
         The coarse level hypotheses (m).
     curves : CurveSet
         Their contact curves as seen.
+    plan : ScorePlan
+        Where their scores sample the image, and with what weights.
+    beside : BesideIndex or None
+        The background pixels beside the container each row takes (`beside_index`).
     split : SplitIndex or None
         The region split's geometry; None when ``options.region_weight`` is 0.
     """
@@ -109,6 +114,8 @@ class PreparedLevel:
     camera_height: float
     heights: np.ndarray
     curves: CurveSet
+    plan: ScorePlan
+    beside: BesideIndex | None
     split: SplitIndex | None
 
 
@@ -158,9 +165,11 @@ def prepare_level(camera: Camera, container: Container, camera_from_container, u
     cam_height = float(up_in @ invert(T)[:3, 3]) - container.inner_bottom(up_in)
     heights = np.minimum(np.arange(0.0, hmax + 0.5 * opt.height_step, opt.height_step), hmax)
     curves = project_curves(camera, T, container, heights, up_in, opt)
+    plan = plan_scores(np.array(reg.box[:2]), curves, reg.visible, opt, back_ok=heights < cam_height)
+    beside = beside_index(reg.beside) if reg.beside is not None else None
     # The liquid changes how the container's inside looks: which pixels each level calls liquid.
     split = split_index(upper_envelopes(curves, reg.box), reg.mask) if opt.region_weight > 0 else None
-    return PreparedLevel(camera, container, T, up_c, up_in, opt, reg, keep, float(hmax), cam_height, heights, curves, split)
+    return PreparedLevel(camera, container, T, up_c, up_in, opt, reg, keep, float(hmax), cam_height, heights, curves, plan, beside, split)
 
 
 def estimate_level(image, camera: Camera, container: Container, camera_from_container, up_in_camera=None,
@@ -217,14 +226,14 @@ def read_level(image, prepared) -> LevelEstimate:
     img = _check_image(image, camera)
     ev = evidence(img, reg.box, reg.mask, rectified=opt.rectify)
     if p.keep is not None:
-        ev = replace(ev, jxx=ev.jxx * p.keep, jxy=ev.jxy * p.keep, jyy=ev.jyy * p.keep)
+        ev = ev.masked(p.keep)
 
-    def raw_scores(hs, curves=None):
-        curves = project_curves(camera, T, container, hs, up_in, opt) if curves is None else curves
+    def raw_scores(hs):
+        curves = project_curves(camera, T, container, hs, up_in, opt)
         return curves, *score_curves(ev, curves, reg.visible, opt, back_ok=hs < cam_height)
 
-    heights = p.heights
-    curves, e, c, n = raw_scores(heights, p.curves)
+    heights, curves = p.heights, p.curves
+    e, c, n = score_curves(ev, p.plan, options=opt)
     # The inner bottom and the rim are edges of every container, full or empty: hypotheses
     # there would always win, so the level is searched between them.
     interior = (heights >= opt.end_margin) & (heights <= hmax - opt.top_margin)
@@ -272,7 +281,7 @@ def read_level(image, prepared) -> LevelEstimate:
             "continuation": float(continuation[j]), "edge_prominence": float(edge[j] / (np.median(np.abs(edge[usable])) + NORM_EPS))}
     prof = np.stack([heights, np.where(np.isfinite(score), score, np.nan)], axis=1)
     if snr < _MIN_SNR:
-        d_in = inside_delta_e(ev.lab, reg.beside, reg.usable)
+        d_in = inside_delta_e(ev.lab, p.beside, reg.usable)
         hint = no_line_hint(d_in)
         return LevelEstimate(status=R.NO_EDGE, reason=f"no level stands out (prominence {snr:.1f} MAD < {_MIN_SNR})"
                                                       + (f"; {hint}" if hint else ""), profile=prof,
@@ -298,7 +307,7 @@ def read_level(image, prepared) -> LevelEstimate:
     if opt.background_px > 0:
         # Above the level the container must let the background through as it is beside it.
         env = upper_envelopes(final, reg.box)[0]
-        chk = background_check(ev.lab, reg.beside, reg.usable, env)
+        chk = background_check(ev.lab, p.beside, reg.usable, env)
         if chk is not None:
             conf *= min(1.0, chk.agreement / opt.background_agreement)
             diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)

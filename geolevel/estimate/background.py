@@ -53,18 +53,35 @@ class BackgroundCheck:
     agreement: float
 
 
-def row_background(lab: np.ndarray, beside: np.ndarray, max_per_row: int = 64) -> np.ndarray | None:
-    """``(h, 3)`` median colour of the background beside the container on each crop row.
+@dataclass(frozen=True)
+class BesideIndex:
+    """Which background pixels give each crop row its background: the image-free part of `row_background`.
 
-    A row with more than ``max_per_row`` beside pixels takes that many, evenly spaced. Rows with
-    too few take the nearest rows' values (linear interpolation); None when no row has enough.
+    Attributes
+    ----------
+    rows : (R,) int array
+        Crop rows with at least `MIN_BESIDE_PER_ROW` beside pixels.
+    cols : (R, m) int array
+        Per such row, the columns taken (evenly spaced over its beside pixels; padding where
+        ``valid`` is False).
+    valid : (R, m) bool array
+    count : (R,) int array
+        Columns taken per row.
+    height : int
+        Crop rows in all.
+    """
 
-    Examples
-    --------
-    >>> lab = np.zeros((4, 10, 3), np.float32); lab[:, :, 0] = np.arange(10)
-    >>> beside = np.zeros((4, 10), bool); beside[:, [0, 1, 8]] = True; beside[2] = False
-    >>> row_background(lab, beside)[:, 0].tolist()
-    [1.0, 1.0, 1.0, 1.0]
+    rows: np.ndarray
+    cols: np.ndarray
+    valid: np.ndarray
+    count: np.ndarray
+    height: int
+
+
+def beside_index(beside: np.ndarray, max_per_row: int = 64) -> BesideIndex | None:
+    """The `BesideIndex` of a beside mask ``(h, w)``; None when no row has enough pixels.
+
+    A row with more than ``max_per_row`` beside pixels takes that many, evenly spaced.
     """
     count = beside.sum(axis=1)
     rows = np.flatnonzero(count >= MIN_BESIDE_PER_ROW)
@@ -78,23 +95,49 @@ def row_background(lab: np.ndarray, beside: np.ndarray, max_per_row: int = 64) -
     pick = np.minimum(pick, k[:, None] - 1)
     valid = np.arange(m)[None, :] < k[:, None]
     cols = np.take_along_axis(order, np.where(valid, pick, 0), axis=1)
-    vals = np.sort(np.where(valid[..., None], lab[rows[:, None], cols], np.inf), axis=1)  # (R, m, 3), padding last
-    n = np.minimum(k, m)
-    r = np.arange(len(rows))
+    return BesideIndex(rows, cols, valid, np.minimum(k, m), beside.shape[0])
+
+
+def _index(beside) -> BesideIndex | None:
+    if beside is None or isinstance(beside, BesideIndex):
+        return beside
+    return beside_index(np.asarray(beside, dtype=bool))
+
+
+def row_background(lab: np.ndarray, beside) -> np.ndarray | None:
+    """``(h, 3)`` median colour of the background beside the container on each crop row.
+
+    ``beside`` is the beside mask ``(h, w)`` or its `BesideIndex` (made once for a fixed
+    region). Rows with too few beside pixels take the nearest rows' values (linear
+    interpolation); None when no row has enough.
+
+    Examples
+    --------
+    >>> lab = np.zeros((4, 10, 3), np.float32); lab[:, :, 0] = np.arange(10)
+    >>> beside = np.zeros((4, 10), bool); beside[:, [0, 1, 8]] = True; beside[2] = False
+    >>> row_background(lab, beside)[:, 0].tolist()
+    [1.0, 1.0, 1.0, 1.0]
+    """
+    idx = _index(beside)
+    if idx is None:
+        return None
+    vals = np.sort(np.where(idx.valid[..., None], lab[idx.rows[:, None], idx.cols], np.inf), axis=1)  # (R, m, 3), padding last
+    n = idx.count
+    r = np.arange(len(idx.rows))
     med = 0.5 * (vals[r, (n - 1) // 2].astype(np.float64) + vals[r, n // 2])
     every = np.arange(lab.shape[0])
-    return np.stack([np.interp(every, rows, med[:, c]) for c in range(lab.shape[2])], axis=1)
+    return np.stack([np.interp(every, idx.rows, med[:, c]) for c in range(lab.shape[2])], axis=1)
 
 
-def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarray, envelope: np.ndarray) -> BackgroundCheck | None:
+def background_check(lab: np.ndarray, beside, usable: np.ndarray, envelope: np.ndarray) -> BackgroundCheck | None:
     """Compare the parts of the container above and below a level with the background beside it.
 
     Parameters
     ----------
     lab : (h, w, 3) float array
         The crop in CIELAB.
-    beside : (h, w) bool array or None
-        Background pixels next to the container (`Region.beside`).
+    beside : (h, w) bool array, BesideIndex or None
+        Background pixels next to the container (`Region.beside`), or their `beside_index`.
     usable : (h, w) bool array
         The container's own pixels that count.
     envelope : (w,) float array
@@ -116,8 +159,6 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
     >>> background_check(lab, beside, usable, env).agreement
     0.0
     """
-    if beside is None:
-        return None
     bg = row_background(lab, beside)
     if bg is None:
         return None
@@ -129,15 +170,13 @@ def background_check(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndar
         air = usable & cols[None, :] & (rows < top)
     if liquid.sum() < MIN_PART_PIXELS or air.sum() < MIN_PART_PIXELS:
         return None
-    ys, xs = np.nonzero(liquid | air)
-    d = _delta_e(lab, bg, ys, xs)
-    is_liq = liquid[ys, xs]
-    d_liq, d_air = float(np.median(d[is_liq])), float(np.median(d[~is_liq]))
+    d = _delta_e(lab, bg)
+    d_liq, d_air = float(np.median(d[liquid])), float(np.median(d[air]))
     agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
     return BackgroundCheck(d_liq, d_air, agree)
 
 
-def inside_delta_e(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarray) -> float | None:
+def inside_delta_e(lab: np.ndarray, beside, usable: np.ndarray) -> float | None:
     """Median Delta E between the container's pixels and the background beside them, row by row.
 
     What tells an empty container (its inside looks like the background) from one full to the
@@ -151,19 +190,23 @@ def inside_delta_e(lab: np.ndarray, beside: np.ndarray | None, usable: np.ndarra
     >>> inside_delta_e(lab, beside, usable)
     25.0
     """
-    if beside is None or not usable.any():
+    if not usable.any():
         return None
     bg = row_background(lab, beside)
     if bg is None:
         return None
-    ys, xs = np.nonzero(usable)
-    return float(np.median(_delta_e(lab, bg, ys, xs)))
+    return float(np.median(_delta_e(lab, bg)[usable]))
 
 
-def _delta_e(lab, bg, ys, xs):
-    """Delta E of the pixels ``(ys, xs)`` to their rows' background ``bg`` ``(h, 3)``."""
-    diff = lab[ys, xs] - bg[ys].astype(lab.dtype)
-    return np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2)
+def _delta_e(lab, bg):
+    """``(h, w)`` Delta E of each pixel of ``lab`` to its row's background ``bg`` ``(h, 3)``."""
+    import cv2
+
+    lab = np.asarray(lab, dtype=np.float32)
+    # Row-wise differences and the sum of their squares by OpenCV: numpy broadcasts and
+    # reduces a trailing axis of 3 slowly.
+    diff = cv2.subtract(lab, cv2.repeat(bg.astype(np.float32)[:, None, :], 1, lab.shape[1]))
+    return np.sqrt(cv2.transform(diff * diff, np.ones((1, 3), np.float32)))
 
 
 def no_line_hint(delta_e: float | None) -> str:

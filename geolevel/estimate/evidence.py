@@ -12,7 +12,7 @@ agrees with the normal of the projected contact curve.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,6 +26,9 @@ ORIENTATION_POWER = 2
 
 #: Pixel stride of the robust statistics of the rectification.
 STATS_STRIDE = 3
+
+#: Points per row of the sample maps given to OpenCV's remap (which needs fewer than 32767).
+SAMPLE_ROW = 8192
 
 #: Gaussian pre-smoothing (px) of the region before differentiation: suppresses sensor noise.
 SMOOTH_SIGMA_PX = 1.0
@@ -41,8 +44,9 @@ class Evidence:
         Pixel ``(x, y)`` of the crop's top-left pixel in the full image.
     channels : (h, w, C) float32 array
         Rectified (or plain) colour channels.
-    jxx, jxy, jyy : (h, w) float32 arrays
-        Structure tensor of the channel gradients.
+    tensor : (h, w, 3) float32 array
+        Structure tensor ``(Jxx, Jxy, Jyy)`` of the channel gradients, one image so that a
+        point set is sampled in one pass (`jxx`, `jxy`, `jyy` are its planes).
     lab : (h, w, 3) float32 array or None
         The crop in CIELAB, unnormalised (L 0-100): absolute colour differences (Delta E).
         Always set by `evidence`; None only in an `Evidence` made by hand.
@@ -50,10 +54,24 @@ class Evidence:
 
     origin: np.ndarray
     channels: np.ndarray
-    jxx: np.ndarray
-    jxy: np.ndarray
-    jyy: np.ndarray
+    tensor: np.ndarray
     lab: np.ndarray | None = None
+
+    @property
+    def jxx(self) -> np.ndarray:
+        return self.tensor[..., 0]
+
+    @property
+    def jxy(self) -> np.ndarray:
+        return self.tensor[..., 1]
+
+    @property
+    def jyy(self) -> np.ndarray:
+        return self.tensor[..., 2]
+
+    def masked(self, keep: np.ndarray) -> "Evidence":
+        """The same evidence with the tensor weighted by ``keep`` ``(h, w)`` (0 drops a pixel's edges)."""
+        return replace(self, tensor=self.tensor * keep[..., None])
 
 
 def rectify(crop_rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -84,17 +102,21 @@ def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
 
 
 def _normalise(lab: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    import cv2
+
     # Robust statistics on every STATS_STRIDE-th pixel: the same to well under 1 % of the MAD.
     sub = lab[::STATS_STRIDE, ::STATS_STRIDE]
     msub = mask[::STATS_STRIDE, ::STATS_STRIDE]
     sel = sub[msub] if np.count_nonzero(msub) >= 16 else lab.reshape(-1, 3)
-    med = np.median(sel, axis=0)
-    mad = np.median(np.abs(sel - med), axis=0) * 1.4826
+    sel = np.ascontiguousarray(sel.T)  # channel rows: medians along contiguous memory
+    med = np.median(sel, axis=1)
+    mad = np.median(np.abs(sel - med[:, None]), axis=1) * 1.4826
     # Floors: a flat channel (no tint: a and b of clear water) must not be blown up to noise.
-    floor = np.array([2.0, 1.5, 1.5], dtype=np.float32)
-    z = (lab - med) / np.maximum(mad, floor)
-    z[..., 0] = np.minimum(z[..., 0], HIGHLIGHT_Z)
-    return z.astype(np.float32)
+    scale = np.maximum(mad, np.array([2.0, 1.5, 1.5]))
+    # z = (lab - med) / scale per channel, as one affine colour transform.
+    z = cv2.transform(lab, np.hstack([np.diag(1.0 / scale), (-med / scale)[:, None]]))
+    np.minimum(z[..., 0], HIGHLIGHT_Z, out=z[..., 0])
+    return z
 
 
 def plain(crop_rgb: np.ndarray) -> np.ndarray:
@@ -117,10 +139,10 @@ def evidence(image: np.ndarray, box, mask: np.ndarray | None, rectified: bool = 
     ch = cv2.GaussianBlur(ch, (0, 0), SMOOTH_SIGMA_PX)
     gx = cv2.Sobel(ch, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ch, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    # Channel by channel on contiguous planes: a sum over a trailing axis of 3 is slow.
-    gxs, gys = (cv2.split(gx), cv2.split(gy)) if gx.ndim == 3 else ([gx], [gy])
-    tensor = [sum(u * v for u, v in zip(a, b)) for a, b in ((gxs, gxs), (gxs, gys), (gys, gys))]
-    return Evidence(np.array([x0, y0]), ch, *tensor, lab=lab)
+    # Products summed over the channels by OpenCV (numpy reduces a trailing axis of 3 slowly).
+    ones = np.ones((1, ch.shape[2] if ch.ndim == 3 else 1), np.float32)
+    tensor = cv2.merge([cv2.transform(u * v, ones) if ch.ndim == 3 else u * v for u, v in ((gx, gx), (gx, gy), (gy, gy))])
+    return Evidence(np.array([x0, y0]), ch, tensor, lab=lab)
 
 
 def sample(img: np.ndarray, xy_crop: np.ndarray) -> np.ndarray:
@@ -128,14 +150,23 @@ def sample(img: np.ndarray, xy_crop: np.ndarray) -> np.ndarray:
     import cv2
 
     shape = xy_crop.shape[:-1]
-    m = np.ascontiguousarray(xy_crop.reshape(1, -1, 2).astype(np.float32))
+    flat = xy_crop.reshape(-1, 2)
+    n = len(flat)
+    if n == 0:
+        return np.zeros(shape + img.shape[2:], dtype=img.dtype)
+    # OpenCV's remap takes maps narrower than 32767: the points go in rows of SAMPLE_ROW.
+    rows = -(-n // SAMPLE_ROW)
+    m = np.full((rows * SAMPLE_ROW if rows > 1 else n, 2), -10.0, dtype=np.float32)
+    m[:n] = flat
+    m = m.reshape(rows, -1, 2)
     out = cv2.remap(img, m[..., 0], m[..., 1], interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return out.reshape(shape + img.shape[2:])
+    return out.reshape((-1,) + img.shape[2:])[:n].reshape(shape + img.shape[2:])
 
 
 def oriented_response(ev: Evidence, xy_crop: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Gradient strength across unit image ``normals`` ``(..., 2)`` at crop points."""
-    jxx, jxy, jyy = sample(ev.jxx, xy_crop), sample(ev.jxy, xy_crop), sample(ev.jyy, xy_crop)
+    j = sample(ev.tensor, xy_crop)
+    jxx, jxy, jyy = j[..., 0], j[..., 1], j[..., 2]
     nx, ny = normals[..., 0], normals[..., 1]
     along = np.maximum(nx * nx * jxx + 2 * nx * ny * jxy + ny * ny * jyy, 0.0)
     if ORIENTATION_POWER == 1:

@@ -82,7 +82,59 @@ def project_curves(camera, camera_from_container, container, heights, up_in_cont
     return CurveSet(xy, nrm, front, P)
 
 
-def score_curves(ev: Evidence, curves: CurveSet, visible_fn, options: EstimatorOptions, back_ok=True):
+@dataclass(frozen=True)
+class ScorePlan:
+    """The image-free part of `score_curves` for one `CurveSet`: where to sample, with what weight.
+
+    Attributes
+    ----------
+    edge_xy : (J, n, 2) float32 array
+        Crop pixels of the curve points (far outside where there is no point).
+    normals : (J, n, 2) float64 array
+        Their unit normals (0 where undefined).
+    band_xy : (6, J, n, 2) float32 array
+        The contrast bands' sample points: above at 1, 2, 3 ``contrast_px``, then below.
+    weight : (J, n) float64 array
+        Weight of each point in the mean (0 where not visible or its normal is undefined).
+    front : (J, n) bool array
+    back : (J,) float64 array
+        Weight of the back half per hypothesis (0 where it does not count).
+    has_back : (J,) bool array
+        The back half takes part in the geometric mean (`score_curves`).
+    visible_front : (J,) int array
+        Visible front points per hypothesis.
+    """
+
+    edge_xy: np.ndarray
+    normals: np.ndarray
+    band_xy: np.ndarray
+    weight: np.ndarray
+    front: np.ndarray
+    back: np.ndarray
+    has_back: np.ndarray
+    visible_front: np.ndarray
+
+
+def plan_scores(origin, curves: CurveSet, visible_fn, options: EstimatorOptions, back_ok=True) -> ScorePlan:
+    """The `ScorePlan` of ``curves`` seen in a crop at ``origin``; arguments as in `score_curves`."""
+    xy = curves.xy - origin
+    finite = np.all(np.isfinite(xy), axis=-1)
+    vis = finite & visible_fn(curves.xy)
+    back = np.where(np.broadcast_to(np.asarray(back_ok), curves.front.shape[:1]), options.back_weight, 0.0)
+    # Normals of points next to a missing one are NaN: such points carry no weight.
+    has_normal = np.all(np.isfinite(curves.normals), axis=-1)
+    weight = np.where(curves.front, 1.0, back[:, None]) * (vis & has_normal)
+    nrm = np.where(has_normal[..., None], curves.normals, 0.0)
+    xy0 = np.where(finite[..., None], xy, -10.0)
+    d = options.contrast_px * nrm
+    band = np.stack([xy0 - k * d for k in (1.0, 2.0, 3.0)] + [xy0 + k * d for k in (1.0, 2.0, 3.0)])
+    nb = ((weight > 0) & ~curves.front).sum(axis=1)
+    has_back = (back > 0) & (nb >= max(3, options.min_points // 2))
+    return ScorePlan(xy0.astype(np.float32), nrm, band.astype(np.float32), weight, curves.front, back, has_back,
+                     (vis & curves.front).sum(axis=1))
+
+
+def score_curves(ev: Evidence, curves: CurveSet | ScorePlan, visible_fn=None, options: EstimatorOptions | None = None, back_ok=True):
     """Edge and contrast scores ``(J,)`` of each hypothesis, and its visible front point count ``(J,)``.
 
     With ``options.both_halves`` each score is the geometric mean of the halves' means, the
@@ -90,45 +142,40 @@ def score_curves(ev: Evidence, curves: CurveSet, visible_fn, options: EstimatorO
     visible; else (and without ``both_halves``) the weighted mean over all visible points.
     ``back_ok`` (bool or ``(J,)`` bool) says whether the back half counts: not when the camera
     is below the surface and sees it through the liquid body.
+
+    ``curves`` may be a `ScorePlan` made by `plan_scores` (then ``visible_fn`` and ``back_ok``
+    were given to it; ``options`` still says whether both halves combine): a fixed set of
+    hypotheses is planned once and scored on every image.
     """
-    xy = curves.xy - ev.origin
-    finite = np.all(np.isfinite(xy), axis=-1)
-    vis = finite & visible_fn(curves.xy)
-    back = np.where(np.broadcast_to(np.asarray(back_ok), curves.front.shape[:1]), options.back_weight, 0.0)
-    weight = np.where(curves.front, 1.0, back[:, None]) * vis
-    xy0 = np.where(finite[..., None], xy, -10.0)
-    edge = oriented_response(ev, xy0, curves.normals)
+    opt = options or EstimatorOptions()
+    plan = curves if isinstance(curves, ScorePlan) else plan_scores(ev.origin, curves, visible_fn, opt, back_ok)
+    edge = oriented_response(ev, plan.edge_xy, plan.normals)
     # Appearance change: mean colour of a band on each side (contrast_px to 3 contrast_px away).
-    above = np.zeros(xy0.shape[:-1] + (ev.channels.shape[2],), dtype=np.float64)
-    below = np.zeros_like(above)
-    for k in (1.0, 2.0, 3.0):
-        d = k * options.contrast_px * curves.normals
-        above += sample(ev.channels, xy0 - d)
-        below += sample(ev.channels, xy0 + d)
-    contrast = np.linalg.norm(above - below, axis=-1) / 3.0
-    # Normals of points next to a missing one are NaN: such points carry no weight.
-    weight = np.where(np.isfinite(edge) & np.isfinite(contrast), weight, 0.0)
-    if options.both_halves:
+    bands = sample(ev.channels, plan.band_xy).astype(np.float64)
+    diff = bands[0] + bands[1] + bands[2] - bands[3] - bands[4] - bands[5]
+    contrast = np.sqrt((diff * diff).sum(axis=-1)) / 3.0
+    weight = plan.weight
+    if opt.both_halves:
         # A level is a closed curve: where its back half is seen, it must show there too. An
         # edge of something else (an opaque object's top, a shelf seen through) fits one half
         # only; the weighted geometric mean of the halves' means keeps it low.
-        wf = np.where(curves.front, weight, 0.0)
+        wf = np.where(plan.front, weight, 0.0)
         wb = weight - wf
-        nb = (wb > 0).sum(axis=1)
-        has_back = (back > 0) & (nb >= max(3, options.min_points // 2))
+        sf, sb = np.maximum(wf.sum(axis=1), NORM_EPS), np.maximum(wb.sum(axis=1), NORM_EPS)
+        back = plan.back
 
         def combine(v):
-            vf = (wf * np.nan_to_num(v)).sum(axis=1) / np.maximum(wf.sum(axis=1), NORM_EPS)
-            vb = (wb * np.nan_to_num(v)).sum(axis=1) / np.maximum(wb.sum(axis=1), NORM_EPS)
+            vf = (wf * v).sum(axis=1) / sf
+            vb = (wb * v).sum(axis=1) / sb
             g = np.exp((np.log(np.maximum(vf, NORM_EPS)) + back * np.log(np.maximum(vb, NORM_EPS))) / (1.0 + back))
-            return np.where(has_back, g, vf)
+            return np.where(plan.has_back, g, vf)
 
         e, c = combine(edge), combine(contrast)
     else:
         safe = np.maximum(weight.sum(axis=1), NORM_EPS)
-        e = (weight * np.nan_to_num(edge)).sum(axis=1) / safe
-        c = (weight * np.nan_to_num(contrast)).sum(axis=1) / safe
-    return e, c, (vis & curves.front).sum(axis=1)
+        e = (weight * edge).sum(axis=1) / safe
+        c = (weight * contrast).sum(axis=1) / safe
+    return e, c, plan.visible_front
 
 
 def upper_envelopes(curves: CurveSet, box) -> np.ndarray:
@@ -181,11 +228,18 @@ class SplitIndex:
         For each of those pixels (row-major order), the lowest hypothesis whose liquid covers it.
     hypotheses : int
         J, the number of hypotheses.
+    order : (P,) int64 array
+        Flat crop indices of those pixels sorted by ``first``: each hypothesis' liquid is a
+        prefix of them.
+    liquid_count : (J,) int64 array
+        Length of that prefix per hypothesis.
     """
 
     pixels: np.ndarray
     first: np.ndarray
     hypotheses: int
+    order: np.ndarray
+    liquid_count: np.ndarray
 
 
 def split_index(envelopes: np.ndarray, mask: np.ndarray) -> SplitIndex:
@@ -204,7 +258,10 @@ def split_index(envelopes: np.ndarray, mask: np.ndarray) -> SplitIndex:
     first = J - np.cumsum(hist[:h_img], axis=0)
     covered_somewhere = finite.any(axis=0)[None, :]
     sel = mask & covered_somewhere & (first > 0) & (first < J)
-    return SplitIndex(sel, first[sel], J)
+    first_sel = first[sel]
+    by_level = np.argsort(first_sel, kind="stable")
+    order = np.flatnonzero(sel)[by_level]
+    return SplitIndex(sel, first_sel, J, order, np.cumsum(np.bincount(first_sel, minlength=J)))
 
 
 def region_split_scores(ev: Evidence, index: SplitIndex) -> np.ndarray:
@@ -216,20 +273,20 @@ def region_split_scores(ev: Evidence, index: SplitIndex) -> np.ndarray:
     hypothesis (the base) or never (above the brim) take no part.
     """
     J = index.hypotheses
-    if len(index.first) < 20:
+    if len(index.order) < 20:
         return np.zeros(J)
-    idx = index.first
-    feats = ev.channels[index.pixels].astype(np.float64)
-    count = np.bincount(idx, minlength=J).astype(np.float64)
-    sums = np.stack([np.bincount(idx, weights=feats[:, c], minlength=J) for c in range(feats.shape[1])], axis=1)
-    n_l = np.cumsum(count)
-    s_l = np.cumsum(sums, axis=0)
-    n = n_l[-1]
+    ch = ev.channels.reshape(-1, ev.channels.shape[-1])
+    # Sums over each hypothesis' liquid: prefix sums of the pixels in level order.
+    csum = np.cumsum(np.take(ch, index.order, axis=0), axis=0, dtype=np.float64)
+    n_l = index.liquid_count.astype(np.float64)
+    s_l = np.where(index.liquid_count[:, None] > 0, csum[np.maximum(index.liquid_count - 1, 0)], 0.0)
+    n = float(len(index.order))
+    total = csum[-1]
     n_a = n - n_l
     ok = (n_l > 0) & (n_a > 0)
     out = np.zeros(J)
     mean_l = s_l[ok] / n_l[ok, None]
-    mean_a = (s_l[-1] - s_l[ok]) / n_a[ok, None]
+    mean_a = (total - s_l[ok]) / n_a[ok, None]
     out[ok] = (n_l[ok] * n_a[ok] / (n * n)) * ((mean_l - mean_a) ** 2).sum(axis=1)
     return out
 

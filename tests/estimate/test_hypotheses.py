@@ -91,7 +91,7 @@ def test_region_split_peaks_where_the_colour_changes():
     env = upper_envelopes(_flat_curves(rows), (0, 0, 40, 50))
     ch = np.zeros((50, 40, 3), np.float32)
     ch[25:] = 3.0  # the liquid below row 25
-    ev = Evidence(np.array([0, 0]), ch, *(np.zeros((50, 40), np.float32),) * 3)
+    ev = Evidence(np.array([0, 0]), ch, np.zeros((50, 40, 3), np.float32))
     mask = np.zeros((50, 40), bool)
     mask[:, 10:31] = True
     split = region_split_scores(ev, split_index(env, mask))
