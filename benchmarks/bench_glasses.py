@@ -100,7 +100,7 @@ def run(root, split, plane_source):
                 continue
             gt_kp = instance_keypoints(frame.camera, inst)
             t0 = time.perf_counter()
-            ev = detect_keypoints(frame.rgb, inst.info["bbox_obj"])
+            ev = detect_keypoints(frame.rgb, inst.info["bbox_obj"], axis_point=None if plane is None else frame.camera.K @ plane.normal)
             t1 = time.perf_counter()
             est = lift_glass(ev, frame.camera, plane) if plane is not None else None
             t2 = time.perf_counter()
@@ -120,6 +120,10 @@ def run(root, split, plane_source):
             if est is not None and est.ok:
 
                 row.update({"radius_err": est.radius / c.outer.r1 - 1, "height_err": est.height / c.outer.z1 - 1,
+                            # The rim radius and the fill fraction do not see a wrong taper; the
+                            # base radius (and so the volume of a low fill) does.
+                            "bottom_radius_err": est.bottom_radius / c.outer.r0 - 1,
+                            "taper_err_deg": float(np.degrees(est.taper)) - taper,
                             "taper_deg": float(np.degrees(est.taper)), "taper_status": est.quantity_status["taper"],
                             "level_source": final.diagnostics.get("level_source"), "contact_line": final.diagnostics.get("contact_line")})
                 _fill_volume(row, est, "keypoints", c, h_true)
@@ -161,6 +165,7 @@ def summarise(rows):
     return {"glasses": len(rows), "statuses": statuses, "level_source": sources,
             "keypoints_detector": kp_summary("kp_err_px"), "keypoints_final": kp_summary("kp_err_final_px"),
             "radius_err_median_pct": med("radius_err", scale=100), "height_err_median_pct": med("height_err", scale=100),
+            "bottom_radius_err_median_pct": med("bottom_radius_err", scale=100), "taper_err_median_deg": med("taper_err_deg"),
             "fill_err_median_pp": {t: med(f"fill_err_pp_{t}") for t in ("final", "keypoints", "contact_line")},
             "volume_err_median_pct": {t: med(f"volume_err_{t}", scale=100) for t in ("final", "keypoints", "contact_line")},
             "volume_err_median_ml_final": med("volume_err_ml_final"),

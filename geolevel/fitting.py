@@ -30,6 +30,9 @@ import numpy as np
 
 from .errors import InputError
 
+#: Refits on the grown inlier set after the search (`ransac`'s local optimisation).
+LO_STEPS = 2
+
 #: Trials `ransac` scores at once for a class with ``sample_residuals``.
 RANSAC_BATCH = 16
 
@@ -98,6 +101,9 @@ def parabolic_peaks(values, offsets) -> np.ndarray:
 
 _BERNSTEIN = np.array([1.0, 3.0, 3.0, 1.0])
 
+#: Parameter range beyond [0, 1] over which a minimal sample's curve is scored (`sample_residuals`).
+SAMPLE_EXTEND = 0.25
+
 
 def bezier_basis(t) -> np.ndarray:
     """``(N, 4)`` cubic Bernstein basis at parameters ``t``."""
@@ -161,7 +167,8 @@ class CubicBezierModel:
         """Residuals of ``data`` to the curves through each row of ``samples`` ``(T, 4)``, at once.
 
         The batched form of ``from_estimate`` on 4 points (ordered along their principal
-        direction, chord-length parameters, exact interpolation) then ``residuals``.
+        direction, chord-length parameters, exact interpolation) then
+        ``residuals(data, extend=SAMPLE_EXTEND)``.
 
         Returns
         -------
@@ -174,7 +181,7 @@ class CubicBezierModel:
         >>> t = np.linspace(0, 1, 12)
         >>> pts = bezier_basis(t) @ np.array([[0.0, 0.0], [30.0, 20.0], [70.0, 20.0], [100.0, 0.0]])
         >>> r, ok = CubicBezierModel.sample_residuals(pts, np.array([[0, 4, 7, 11], [1, 2, 3, 5], [2, 2, 2, 2]]))
-        >>> one = CubicBezierModel.from_estimate(pts[[1, 2, 3, 5]]).residuals(pts)
+        >>> one = CubicBezierModel.from_estimate(pts[[1, 2, 3, 5]]).residuals(pts, extend=SAMPLE_EXTEND)
         >>> r.shape, ok.tolist(), bool(np.allclose(r[1], one))
         ((3, 12), [True, True, False], True)
         """
@@ -197,7 +204,9 @@ class CubicBezierModel:
         B = np.where(ok[:, None, None], B, np.eye(4))
         ctrl = np.linalg.solve(B, S)  # (T, 4, 2)
         ok &= np.all(np.isfinite(ctrl), axis=(1, 2))
-        poly = bezier_basis(np.linspace(0.0, 1.0, 33)) @ ctrl  # (T, 33, 2)
+        # A minimal sample's curve runs on past its outer points: the good points beyond them
+        # must count for it, so it is scored over parameters extended by SAMPLE_EXTEND each way.
+        poly = bezier_basis(np.linspace(-SAMPLE_EXTEND, 1.0 + SAMPLE_EXTEND, 49)) @ ctrl  # (T, 49, 2)
         # Point-to-segment distances with x and y apart (a trailing axis of 2 reduces slowly).
         ax, ay = poly[:, None, :-1, 0], poly[:, None, :-1, 1]  # (T, 1, 32)
         dx, dy = poly[:, None, 1:, 0] - ax, poly[:, None, 1:, 1] - ay
@@ -212,10 +221,16 @@ class CubicBezierModel:
         """``(n, 2)`` points at uniform parameters (TCLD samples 50)."""
         return bezier_basis(np.linspace(0.0, 1.0, n)) @ self.control_points
 
-    def residuals(self, data) -> np.ndarray:
-        """Distance of each point to the curve (to its 32-segment polyline: ~0.02 px off)."""
+    def residuals(self, data, extend: float = 0.0) -> np.ndarray:
+        """Distance of each point to the curve (to its 32-segment polyline: ~0.02 px off).
+
+        ``extend`` > 0 measures to the curve continued over parameters ``[-extend, 1 + extend]``
+        (32 segments per unit of parameter).
+        """
         p = np.asarray(data, dtype=np.float64)
-        return _polyline_distance(p, self.points(33))
+        if extend == 0:
+            return _polyline_distance(p, self.points(33))
+        return _polyline_distance(p, bezier_basis(np.linspace(-extend, 1.0 + extend, 1 + int(round(32 * (1 + 2 * extend))))) @ self.control_points)
 
 
 def _polyline_distance(p, poly):
@@ -562,33 +577,44 @@ def ransac(data, model_class, *, min_samples: int, residual_threshold: float, ma
     batched = hasattr(model_class, "sample_residuals") and getattr(model_class, "SAMPLE_SIZE", None) == min_samples
     done = 0
     while done < trials:
-        # Batched classes score RANSAC_BATCH trials at a time (the early stop is checked
-        # between batches' trials, and memory stays bounded); others one by one.
+        # Batched classes score RANSAC_BATCH trials at a time (memory stays bounded); others
+        # one by one. Each trial's sample: the indices of the min_samples smallest of n uniform
+        # draws, a uniform subset without replacement.
         k = min(RANSAC_BATCH if batched else 1, trials - done)
-        samples = np.array([gen.choice(n, size=min_samples, replace=False) for _ in range(k)], dtype=np.int64)
+        samples = np.argpartition(gen.random((k, n)), min_samples - 1, axis=1)[:, :min_samples] if n > min_samples else \
+            np.broadcast_to(np.arange(n), (k, n)).copy()
         done += k
         if batched:
             res_all, ok_all = model_class.sample_residuals(pts, samples)
         else:
             model = model_class.from_estimate(pts[samples[0]])
-            res_all, ok_all = (model.residuals(pts)[None], np.array([True])) if model else (None, np.array([False]))
-        stop = False
-        for t in range(k):
-            if not ok_all[t]:
-                continue
-            res = res_all[t]
-            inl = res < residual_threshold
-            count, err = int(inl.sum()), float(np.sum(np.minimum(np.nan_to_num(res, nan=np.inf), residual_threshold) ** 2))
-            if count > best_count or (count == best_count and err < best_err):
-                best, best_count, best_err = inl, count, err
-                if count / n >= stop_inlier_fraction:
-                    stop = True
-                    break
-        if stop:
+            res_all, ok_all = (model.residuals(pts)[None], np.array([True])) if model else (np.full((1, n), np.inf), np.array([False]))
+        inl_all = res_all < residual_threshold
+        counts = np.where(ok_all, inl_all.sum(axis=1), -1)
+        errs = np.where(ok_all, (np.minimum(np.nan_to_num(res_all, nan=np.inf), residual_threshold) ** 2).sum(axis=1), np.inf)
+        # The trials in order until the first that reaches the stop share (it stops the search):
+        # the best of them by inlier count, then by truncated squared error, then by order.
+        reach = np.flatnonzero(ok_all & (counts / n >= stop_inlier_fraction))
+        upto = int(reach[0]) + 1 if len(reach) else k
+        t = int(np.lexsort((np.arange(upto), errs[:upto], -counts[:upto]))[0])
+        if ok_all[t] and (counts[t] > best_count or (counts[t] == best_count and errs[t] < best_err)):
+            best, best_count, best_err = inl_all[t], int(counts[t]), float(errs[t])
+        if len(reach):
             break
     if best is None or best_count < min_samples:
         return FitFailure("no sample gave a model with enough inliers"), none
     final = model_class.from_estimate(pts[best])
     if not final:
         return final, none
-    return final, final.residuals(pts) < residual_threshold
+    inl = final.residuals(pts) < residual_threshold
+    # Local optimisation: a minimal sample's consensus misses good points that its refit
+    # takes in; refit on the grown inlier set while it grows (at most LO_STEPS times).
+    for _ in range(LO_STEPS):
+        if inl.sum() <= best.sum():
+            break
+        better = model_class.from_estimate(pts[inl])
+        if not better:
+            break
+        grown = better.residuals(pts) < residual_threshold
+        best, inl, final = inl, grown, better
+    return final, inl

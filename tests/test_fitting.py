@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from geolevel.errors import InputError
-from geolevel.fitting import CubicBezierModel, EllipseModel, FitFailure, LineModel, bezier_basis, ransac
+from geolevel.fitting import SAMPLE_EXTEND, CubicBezierModel, EllipseModel, FitFailure, LineModel, bezier_basis, ransac
 
 
 def _curve(n=60, noise=0.0, seed=0):
@@ -52,11 +52,12 @@ def test_ransac_bezier_with_outliers_at_known_indices():
     _, pts = _curve(80, noise=0.3, seed=1)
     bad = [5, 22, 41, 60, 77]
     pts[bad] += np.array([0.0, 35.0])
-    model, inliers = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.5, max_trials=60, rng=3)
-    assert model
-    assert set(np.flatnonzero(~inliers)) >= set(bad)
-    assert inliers.sum() >= 70
-    assert np.median(model.residuals(pts[inliers])) < 0.5
+    for seed in range(5):
+        model, inliers = ransac(pts, CubicBezierModel, min_samples=4, residual_threshold=1.5, max_trials=60, rng=seed)
+        assert model
+        # Exactly the outliers are out: the good points past a minimal sample's ends too.
+        assert np.flatnonzero(~inliers).tolist() == bad
+        assert np.median(model.residuals(pts[inliers])) < 0.5
 
 
 def test_ransac_line_outliers():
@@ -154,7 +155,8 @@ def test_batched_sample_residuals_are_the_one_by_one_fits(model, k):
             one = model.from_estimate(data[smp])
             assert bool(one) == bool(ok[i]), (data[smp], one)
             if one:  # far residuals (at a conic's centre the Sampson distance is 1/0) compared clipped
-                np.testing.assert_allclose(np.minimum(res[i], 1e3), np.minimum(one.residuals(data), 1e3), rtol=1e-5, atol=1e-6)
+                ref = one.residuals(data, extend=SAMPLE_EXTEND) if model is CubicBezierModel else one.residuals(data)
+                np.testing.assert_allclose(np.minimum(res[i], 1e3), np.minimum(ref, 1e3), rtol=1e-5, atol=1e-6)
             else:
                 assert np.all(np.isinf(res[i]))
 

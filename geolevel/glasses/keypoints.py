@@ -246,12 +246,32 @@ def _side_scores(crop, centre, S, sign, y_end, h, phis, opt):
     return P, n, score
 
 
-def _fit_sides(crop, centre, S, xl, xr, yb, y_end, h, opt):
+def _axis_lean(centre, S, axis_point):
+    """Angle (rad) of the glass axis's image to the image's downward vertical, at the rim centre.
+
+    With the axis's vanishing point ``axis_point`` (homogeneous, ``K @ up``) the axis's image is
+    the line from it through the rim centre; without, the rim ellipse's minor axis (the axis's
+    image under weak perspective); a flat rim tells no lean.
+    """
+    if axis_point is not None:
+        v = np.asarray(axis_point, dtype=np.float64)
+        # A finite vanishing point (in front of or behind the camera) or one at infinity.
+        a = v[:2] / v[2] - centre if abs(v[2]) > 1e-9 * np.linalg.norm(v[:2]) else v[:2]
+        if np.hypot(*a) > 1e-9:
+            a = a if a[1] >= 0 else -a
+            return math.atan2(a[0], a[1])
+    w_, V_ = np.linalg.eigh(S)
+    v = V_[:, 0] if V_[1, 0] >= 0 else -V_[:, 0]
+    return math.atan2(v[0], v[1]) if w_[0] > 0.01 * w_[1] else 0.0
+
+
+def _fit_sides(crop, centre, S, xl, xr, yb, y_end, h, opt, axis_point=None):
     """Both side lines, chosen jointly: ``[(LineModel, points), (LineModel, points)]`` or None.
 
     The silhouette's sides are nearly symmetric about the glass's axis: their angles to the
-    image's vertical differ by twice the axis's lean, which the rim ellipse's tilt tells, so
-    pairs are scored together, with a penalty for asymmetry beyond
+    image's vertical differ by twice the axis's lean (`_axis_lean`: from the axis's vanishing
+    point when the support plane is known, else from the rim ellipse's tilt), so pairs are
+    scored together, with a penalty for asymmetry beyond
     `KeypointOptions.max_side_asymmetry` and a small preference for the outermost pair
     (refraction draws more straight edges inside the glass, none outside it).
     """
@@ -265,11 +285,8 @@ def _fit_sides(crop, centre, S, xl, xr, yb, y_end, h, opt):
         got.append((P, n, score / (score.max() + 1e-12)))
     if got[0][2].max() <= 0 or got[1][2].max() <= 0:
         return None
-    # Symmetric about the axis: phi_l - lean = phi_r + lean, the lean read off the rim ellipse's
-    # minor axis (the axis's image under weak perspective); a flat rim tells no lean.
-    w_, V_ = np.linalg.eigh(S)
-    v = V_[:, 0] if V_[1, 0] >= 0 else -V_[:, 0]
-    lean = math.atan2(v[0], v[1]) if w_[0] > 0.01 * w_[1] else 0.0
+    # Symmetric about the axis: phi_l - lean = phi_r + lean.
+    lean = _axis_lean(centre, S, axis_point)
     asym = np.abs(phis[:, None] - phis[None, :] - 2 * lean)
     lim = opt.max_side_asymmetry
     J = got[0][2][:, None] + got[1][2][None, :] - 2.0 * np.maximum(asym - lim, 0.0) / lim \
@@ -395,7 +412,7 @@ def _oriented(line):
     return (nrm, c) if nrm[0] >= 0 else (-nrm, -c)
 
 
-def detect_keypoints(image, bbox, options: KeypointOptions | None = None) -> GlassEvidence:
+def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_point=None) -> GlassEvidence:
     """Keypoints and outline evidence of the glass in ``bbox`` (``[x, y, w, h]``, pixels).
 
     Parameters
@@ -404,6 +421,12 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None) -> Gla
     bbox : (4,) array
         The glass's box; the silhouette should touch its sides, top and bottom.
     options : KeypointOptions, optional
+    axis_point : (3,) array, optional
+        Vanishing point of the glass's axis, homogeneous image coordinates: ``camera.K @ n``
+        for a glass standing on a support plane of normal ``n`` (camera frame; lens distortion
+        neglected). The side lines are then paired symmetric about the axis's image; without
+        it, about the rim ellipse's minor axis, which tells the axis only under weak
+        perspective and swings with a rim fitted a little off.
 
     Returns
     -------
@@ -435,7 +458,11 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None) -> Gla
     centre, S, rim, rim_n = _fit_rim(crop, xl, xr, yt, h, opt.rng)
     by = float(np.sqrt(S[1, 1]))
     y_end = yb - min(0.3 * h, 1.3 * by + 0.05 * h)
-    sides = _fit_sides(crop, centre, S, xl, xr, yb, y_end, h, opt)
+    if axis_point is not None:
+        axis_point = as_matrix("axis_point", axis_point, (3,))
+        if not np.all(np.isfinite(axis_point)) or not np.any(axis_point):
+            raise InputError(f"`axis_point` must be a finite, non-zero homogeneous point, got {axis_point.tolist()}")
+    sides = _fit_sides(crop, centre, S, xl, xr, yb, y_end, h, opt, axis_point)
     if sides is None:
         return nothing
     lines, side_pts = [m for m, _ in sides], [p for _, p in sides]

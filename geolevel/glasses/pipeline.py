@@ -139,7 +139,9 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     if not isinstance(camera, Camera):
         raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
     t0 = time.perf_counter()
-    ev = keypoint_model.predict(image, bbox) if keypoint_model is not None else detect_keypoints(image, bbox, keypoint_options)
+    # The glass stands on the plane: its axis's vanishing point is the plane normal's.
+    ev = keypoint_model.predict(image, bbox) if keypoint_model is not None else \
+        detect_keypoints(image, bbox, keypoint_options, axis_point=camera.K @ plane.normal)
     t1 = time.perf_counter()
     if is_stemmed(ev):
         return failure(R.STEMMED, "the side lines converge into a stem: a stemmed glass is not a tapered cylinder")

@@ -48,13 +48,19 @@ def _drawn(x, y, el, r0=0.03, r1=0.04, h=0.11, background="plain"):
 @pytest.mark.parametrize("x,y,el", [(0.0, 0.42, 0.5), (0.13, 0.40, 0.55), (-0.12, 0.45, 0.7)])
 def test_keypoints_of_leaning_glasses(background, x, y, el):
     img, box, kp = _drawn(x, y, el, background=background)
-    ev = detect_keypoints(img, box)
+    table = Plane([0.0, -math.cos(el), -math.sin(el)], 0.3)
+    # The glass stands on the table: its axis's vanishing point pairs the side lines.
+    ev = detect_keypoints(img, box, axis_point=CAM.K @ table.normal)
     assert ev.score == 1.0
     err = np.linalg.norm(ev.keypoints[:4] - kp[:4], axis=1)
-    # Strokes 2 px wide around the true outline: about a pixel of ambiguity on every curve. The
-    # worst case, a strongly leaning glass on the checker, loses a few degrees on one side line,
-    # which moves bottom_front most (it is the farthest from the rim).
-    assert err.max() < 9.0 and np.median(err) < 3.5, err
+    # Strokes 2 px wide around the true outline: about a pixel of ambiguity on every curve.
+    assert err.max() < 6.0 and np.median(err) < 3.5, err
+    # Without the plane the pair is symmetric about the rim ellipse's minor axis, which a rim
+    # fitted a little off swings by degrees: a leaning glass can lose a side line by a few
+    # degrees, which moves bottom_front most (it is the farthest from the rim).
+    ev0 = detect_keypoints(img, box)
+    err0 = np.linalg.norm(ev0.keypoints[:4] - kp[:4], axis=1)
+    assert err0.max() < (6.0 if abs(x) < 0.1 else 16.0) and np.median(err0) < 3.5, err0
     # A leaning glass: the rim's side keypoints are not at one height, and the detector sees it.
     if abs(x) > 0.1:
         assert abs(kp[2, 1] - kp[3, 1]) > 3
@@ -79,3 +85,10 @@ def test_blank_and_invalid_boxes():
         detect_keypoints(np.zeros((50, 50), np.uint8), [0, 0, 3, 3])
     with pytest.raises(InputError, match="side_quantile"):
         KeypointOptions(side_quantile=-1.0)
+
+
+def test_a_bad_axis_point_is_named():
+    img, box, _ = _drawn(0.0, 0.42, 0.5)
+    for bad in ([0.0, 0.0, 0.0], [1.0, np.nan, 1.0], [1.0, 2.0]):
+        with pytest.raises(InputError, match="axis_point"):
+            detect_keypoints(img, box, axis_point=bad)
