@@ -312,7 +312,7 @@ def read_level(image, prepared) -> LevelEstimate:
             conf *= min(1.0, chk.agreement / opt.background_agreement)
             diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)
     line = _seen_line(T, final, up_c)
-    bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, opt)
+    bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, hmax, opt)
     vol = container.volume(h, up_in)
     return LevelEstimate(status=R.OK, reason="", height=h, volume=vol, fill_fraction=h / hmax, confidence=conf,
                          contact_line=line, bezier=bez, height_from_bezier=h_bez, curve_agreement_px=agree, profile=prof,
@@ -323,14 +323,12 @@ def _running_median(raw, usable, k):
     """Running median of ``raw`` over ``2k + 1`` samples (unusable samples ignored), 0 if none."""
     vals = np.where(usable, raw, np.nan)
     pad = np.pad(vals, k, mode="constant", constant_values=np.nan)
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * k + 1)
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            med = np.nanmedian(win, axis=1)
-    return np.where(np.isfinite(med), med, 0.0)
+    # Each window sorted (NaN last), the median of its n usable values taken by position.
+    win = np.sort(np.lib.stride_tricks.sliding_window_view(pad, 2 * k + 1), axis=1)
+    n = np.isfinite(win).sum(axis=1)
+    rows = np.arange(len(win))
+    lo, hi = win[rows, np.maximum(n - 1, 0) // 2], win[rows, n // 2]
+    return np.where(n > 0, 0.5 * (lo + hi), 0.0)
 
 
 def _peak_ratio(heights, score, j):
@@ -372,7 +370,7 @@ def _seen_line(T, curves, up_c):
     return line
 
 
-def _bezier(camera, T, container, ev, line, up_in, opt):
+def _bezier(camera, T, container, ev, line, up_in, hmax, opt):
     """RANSAC cubic Bezier on the strongest edge points near the line; its height by the DTLD method."""
     if len(line) < 6:
         return None, None, None
@@ -398,7 +396,7 @@ def _bezier(camera, T, container, ev, line, up_in, opt):
         return None, None, None
     curve = model.points(50)
     agree = float(np.sqrt(np.mean(model.residuals(line) ** 2)))
-    h_bez = level_from_line(camera, T, container, curve, up_in_camera=T[:3, :3] @ up_in, meniscus=seen_offset(container, opt))
+    h_bez = _line_level(camera, invert(T), container, curve, up_in, hmax, seen_offset(container, opt))
     return model.control_points.copy(), h_bez, agree
 
 
@@ -428,7 +426,11 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     up_in = T[:3, :3].T @ up_c
-    Tinv = invert(T)
+    return _line_level(camera, invert(T), container, xy, up_in, container.max_height(up_in), meniscus)
+
+
+def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus):
+    """`level_from_line` on checked inputs: ``Tinv`` container_from_camera, ``hmax`` the brim height."""
     rays = camera.rays(xy) @ Tinv[:3, :3].T
     o = np.broadcast_to(Tinv[:3, 3], rays.shape).copy()
     hits = container.intersect_inner(o, rays)
@@ -436,7 +438,7 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     if good.sum() < 4:
         return None
     hs = container.heights_of(o[good] + hits.t_near[good, None] * rays[good], up_in) - meniscus
-    return float(np.clip(np.mean(hs), 0.0, container.max_height(up_in)))
+    return float(np.clip(np.mean(hs), 0.0, hmax))
 
 
 def outlines_by_depth(camera: Camera, placements):
