@@ -221,6 +221,10 @@ class CubicBezierModel:
         """``(n, 2)`` points at uniform parameters (TCLD samples 50)."""
         return bezier_basis(np.linspace(0.0, 1.0, n)) @ self.control_points
 
+    def reach_residuals(self, data) -> np.ndarray:
+        """Distances to the curve continued by `SAMPLE_EXTEND` each way (`ransac`'s growth step)."""
+        return self.residuals(data, extend=SAMPLE_EXTEND)
+
     def residuals(self, data, extend: float = 0.0) -> np.ndarray:
         """Distance of each point to the curve (to its 32-segment polyline: ~0.02 px off).
 
@@ -606,15 +610,15 @@ def ransac(data, model_class, *, min_samples: int, residual_threshold: float, ma
     final = model_class.from_estimate(pts[best])
     if not final:
         return final, none
-    inl = final.residuals(pts) < residual_threshold
     # Local optimisation: a minimal sample's consensus misses good points that its refit
-    # takes in; refit on the grown inlier set while it grows (at most LO_STEPS times).
+    # takes in; refit on the grown set while it grows (at most LO_STEPS times). A curve is
+    # grown along its continuation (``reach_residuals``), so good points past its ends join.
     for _ in range(LO_STEPS):
-        if inl.sum() <= best.sum():
+        reach = getattr(final, "reach_residuals", final.residuals)(pts) < residual_threshold
+        if reach.sum() <= best.sum():
             break
-        better = model_class.from_estimate(pts[inl])
+        better = model_class.from_estimate(pts[reach])
         if not better:
             break
-        grown = better.residuals(pts) < residual_threshold
-        best, inl, final = inl, grown, better
-    return final, inl
+        best, final = reach, better
+    return final, final.residuals(pts) < residual_threshold

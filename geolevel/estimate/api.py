@@ -395,7 +395,7 @@ def _bezier(camera, T, container, ev, line, up_in, hmax, opt):
     if not model:
         return None, None, None
     curve = model.points(50)
-    agree = float(np.sqrt(np.mean(model.residuals(line) ** 2)))
+    agree = float(np.sqrt(np.mean(model.reach_residuals(line) ** 2)))
     h_bez = _line_level(camera, invert(T), container, curve, up_in, hmax, seen_offset(container, opt))
     return model.control_points.copy(), h_bez, agree
 

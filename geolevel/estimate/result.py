@@ -44,7 +44,9 @@ class LevelEstimate:
     height_from_bezier : float or None
         Second estimate (m): the Bezier's points mapped onto the inner wall, heights averaged.
     curve_agreement_px : float or None
-        RMS distance (px) between the Bezier and the geometric contact line.
+        RMS distance (px) from the geometric contact line's points to the Bezier, continued a
+        little past its ends (`geolevel.fitting.CubicBezierModel.reach_residuals`): the edge
+        points that the Bezier is fitted to can stop short of the wall, where the line ends.
     profile : (J, 2) float64 array
         ``(height m, score)`` of the level hypotheses, for diagnostics.
     diagnostics : dict
