@@ -32,8 +32,19 @@ from ..validate import as_direction, as_image, as_points
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
-from .hypotheses import (CurveSet, ScorePlan, SplitIndex, outside_response, plan_scores, project_curves, region_split_scores, score_curves,
-                         seen_offset, split_index, upper_envelopes)
+from .hypotheses import (
+    CurveSet,
+    ScorePlan,
+    SplitIndex,
+    outside_response,
+    plan_scores,
+    project_curves,
+    region_split_scores,
+    score_curves,
+    seen_offset,
+    split_index,
+    upper_envelopes,
+)
 from .options import EstimatorOptions
 from .regions import Region, region, structure_mask
 from .result import LevelEstimate, failure

@@ -69,7 +69,7 @@ class Evidence:
     def jyy(self) -> np.ndarray:
         return self.tensor[..., 2]
 
-    def masked(self, keep: np.ndarray) -> "Evidence":
+    def masked(self, keep: np.ndarray) -> Evidence:
         """The same evidence with the tensor weighted by ``keep`` ``(h, w)`` (0 drops a pixel's edges)."""
         return replace(self, tensor=self.tensor * keep[..., None])
 

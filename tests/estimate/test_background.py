@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from geolevel.estimate.background import DELTA_E_FLOOR, background_check, row_background
+from geolevel.estimate.background import DELTA_E_FLOOR, background_check, beside_index, row_background
 
 
 def _scene(air_tint=0.0, liquid_tint=30.0, level_row=25):
@@ -66,3 +66,11 @@ def test_the_inside_against_the_background_words_the_missing_line():
     assert "full to the brim" in no_line_hint(d)
     assert "a little" in no_line_hint(10.0) and no_line_hint(None) == ""
     assert inside_delta_e(lab, None, usable) is None
+
+
+def test_an_index_made_once_reads_like_the_mask():
+    lab, beside, usable, env = _scene()
+    idx = beside_index(beside)
+    np.testing.assert_array_equal(row_background(lab, idx), row_background(lab, beside))
+    assert background_check(lab, idx, usable, env) == background_check(lab, beside, usable, env)
+    assert beside_index(np.zeros_like(beside)) is None

@@ -7,7 +7,7 @@ from geolevel import Camera
 from geolevel.container import cylinder
 from geolevel.estimate import EstimatorOptions
 from geolevel.estimate.evidence import evidence
-from geolevel.estimate.hypotheses import project_curves, score_curves
+from geolevel.estimate.hypotheses import plan_scores, project_curves, score_curves
 from geolevel.transforms import invert, look_at
 
 CAM = Camera.from_intrinsics(700, 700, 319.5, 239.5, 640, 480)
@@ -96,3 +96,26 @@ def test_region_split_peaks_where_the_colour_changes():
     mask[:, 10:31] = True
     split = region_split_scores(ev, split_index(env, mask))
     assert rows[int(np.argmax(split))] == 25.0
+
+
+def test_a_planned_score_is_the_direct_one_on_every_image():
+    # The plan holds everything image-free: scoring it on any image gives score_curves' result.
+    T = _pose()
+    opt = EstimatorOptions()
+    heights = np.linspace(0.0, 0.09, 40)
+    curves = project_curves(CAM, T, BEAKER, heights, UP, opt)
+    origin = np.array([100, 50])
+
+    def visible(xy):
+        return np.all(np.isfinite(xy), axis=-1) & (xy[..., 1] < 300)  # a lower part hidden
+
+    back_ok = heights < 0.06
+    plan = plan_scores(origin, curves, visible, opt, back_ok=back_ok)
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        img = rng.integers(0, 255, (480, 640, 3)).astype(np.uint8)
+        ev = evidence(img, (100, 50, 540, 430), None)
+        direct = score_curves(ev, curves, visible, opt, back_ok=back_ok)
+        planned = score_curves(ev, plan, options=opt)
+        for a, b in zip(direct, planned):
+            np.testing.assert_allclose(a, b, rtol=1e-12)
