@@ -220,23 +220,20 @@ def upper_envelopes(curves: CurveSet, box) -> np.ndarray:
 class SplitIndex:
     """Which pixels each hypothesis calls liquid: the geometry of the region split, image-free.
 
+    The pixels that take part are those in the mask, covered by some hypothesis but not by the
+    lowest; each belongs to the liquid of the lowest hypothesis that covers it and of all above.
+
     Attributes
     ----------
-    pixels : (h, w) bool array
-        Crop pixels that take part (in the mask, covered by some hypothesis, not by the lowest).
-    first : (P,) int64 array
-        For each of those pixels (row-major order), the lowest hypothesis whose liquid covers it.
     hypotheses : int
         J, the number of hypotheses.
     order : (P,) int64 array
-        Flat crop indices of those pixels sorted by ``first``: each hypothesis' liquid is a
-        prefix of them.
+        Flat crop indices of those pixels sorted by the lowest hypothesis covering each: each
+        hypothesis' liquid is a prefix of them.
     liquid_count : (J,) int64 array
         Length of that prefix per hypothesis.
     """
 
-    pixels: np.ndarray
-    first: np.ndarray
     hypotheses: int
     order: np.ndarray
     liquid_count: np.ndarray
@@ -261,7 +258,7 @@ def split_index(envelopes: np.ndarray, mask: np.ndarray) -> SplitIndex:
     first_sel = first[sel]
     by_level = np.argsort(first_sel, kind="stable")
     order = np.flatnonzero(sel)[by_level]
-    return SplitIndex(sel, first_sel, J, order, np.cumsum(np.bincount(first_sel, minlength=J)))
+    return SplitIndex(J, order, np.cumsum(np.bincount(first_sel, minlength=J)))
 
 
 def region_split_scores(ev: Evidence, index: SplitIndex) -> np.ndarray:
