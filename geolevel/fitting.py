@@ -99,8 +99,6 @@ def parabolic_peaks(values, offsets) -> np.ndarray:
     return offs[k] + np.clip(frac, -0.5, 0.5) * (offs[1] - offs[0])
 
 
-_BERNSTEIN = np.array([1.0, 3.0, 3.0, 1.0])
-
 #: Parameter range beyond [0, 1] over which a minimal sample's curve is scored (`sample_residuals`).
 SAMPLE_EXTEND = 0.25
 
@@ -199,14 +197,13 @@ class CubicBezierModel:
         seg = np.linalg.norm(np.diff(S, axis=1), axis=2)
         ok = finite & (sv[:, 0] > 1e-9) & np.all(seg > 0, axis=1)
         tt = np.concatenate([np.zeros((len(S), 1)), np.cumsum(seg, axis=1)], axis=1) / np.maximum(seg.sum(axis=1, keepdims=True), 1e-300)
-        k = np.arange(4)
-        B = _BERNSTEIN * tt[..., None] ** k * (1 - tt[..., None]) ** (3 - k)  # (T, 4, 4)
+        B = bezier_basis(tt.ravel()).reshape(len(S), 4, 4)
         B = np.where(ok[:, None, None], B, np.eye(4))
         ctrl = np.linalg.solve(B, S)  # (T, 4, 2)
         ok &= np.all(np.isfinite(ctrl), axis=(1, 2))
         # A minimal sample's curve runs on past its outer points: the good points beyond them
         # must count for it, so it is scored over parameters extended by SAMPLE_EXTEND each way.
-        poly = bezier_basis(np.linspace(-SAMPLE_EXTEND, 1.0 + SAMPLE_EXTEND, 49)) @ ctrl  # (T, 49, 2)
+        poly = bezier_basis(_polyline_params(SAMPLE_EXTEND)) @ ctrl  # (T, 49, 2)
         # Point-to-segment distances with x and y apart (a trailing axis of 2 reduces slowly).
         ax, ay = poly[:, None, :-1, 0], poly[:, None, :-1, 1]  # (T, 1, 32)
         dx, dy = poly[:, None, 1:, 0] - ax, poly[:, None, 1:, 1] - ay
@@ -232,9 +229,12 @@ class CubicBezierModel:
         (32 segments per unit of parameter).
         """
         p = np.asarray(data, dtype=np.float64)
-        if extend == 0:
-            return _polyline_distance(p, self.points(33))
-        return _polyline_distance(p, bezier_basis(np.linspace(-extend, 1.0 + extend, 1 + int(round(32 * (1 + 2 * extend))))) @ self.control_points)
+        return _polyline_distance(p, bezier_basis(_polyline_params(extend)) @ self.control_points)
+
+
+def _polyline_params(extend: float) -> np.ndarray:
+    """Parameters of the polyline a Bezier's distances are measured to: 32 segments per unit, over ``[-extend, 1 + extend]``."""
+    return np.linspace(-extend, 1.0 + extend, 1 + int(round(32 * (1 + 2 * extend))))
 
 
 def _polyline_distance(p, poly):

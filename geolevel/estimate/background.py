@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .evidence import channel_sum
+
 #: Delta E (CIELAB) below which two colours count as the same under sensor noise: the contrast
 #: the check asks of the liquid is taken as at least this.
 DELTA_E_FLOOR = 5.0
@@ -203,10 +205,9 @@ def _delta_e(lab, bg):
     import cv2
 
     lab = np.asarray(lab, dtype=np.float32)
-    # Row-wise differences and the sum of their squares by OpenCV: numpy broadcasts and
-    # reduces a trailing axis of 3 slowly.
+    # Row-wise differences by OpenCV: numpy broadcasts over a trailing axis of 3 slowly.
     diff = cv2.subtract(lab, cv2.repeat(bg.astype(np.float32)[:, None, :], 1, lab.shape[1]))
-    return np.sqrt(cv2.transform(diff * diff, np.ones((1, 3), np.float32)))
+    return np.sqrt(channel_sum(diff * diff))
 
 
 def no_line_hint(delta_e: float | None) -> str:

@@ -139,10 +139,23 @@ def evidence(image: np.ndarray, box, mask: np.ndarray | None, rectified: bool = 
     ch = cv2.GaussianBlur(ch, (0, 0), SMOOTH_SIGMA_PX)
     gx = cv2.Sobel(ch, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(ch, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    # Products summed over the channels by OpenCV (numpy reduces a trailing axis of 3 slowly).
-    ones = np.ones((1, ch.shape[2] if ch.ndim == 3 else 1), np.float32)
-    tensor = cv2.merge([cv2.transform(u * v, ones) if ch.ndim == 3 else u * v for u, v in ((gx, gx), (gx, gy), (gy, gy))])
+    tensor = cv2.merge([channel_sum(u * v) for u, v in ((gx, gx), (gx, gy), (gy, gy))])
     return Evidence(np.array([x0, y0]), ch, tensor, lab=lab)
+
+
+def channel_sum(img: np.ndarray) -> np.ndarray:
+    """``(h, w)`` float32 sum over the channels of an ``(h, w, C)`` float32 image, by OpenCV.
+
+    numpy reduces a trailing axis of 3 an order of magnitude more slowly.
+
+    Examples
+    --------
+    >>> channel_sum(np.ones((2, 3, 3), np.float32)).tolist()
+    [[3.0, 3.0, 3.0], [3.0, 3.0, 3.0]]
+    """
+    import cv2
+
+    return cv2.transform(img, np.ones((1, img.shape[2]), np.float32))
 
 
 def sample(img: np.ndarray, xy_crop: np.ndarray) -> np.ndarray:
