@@ -33,7 +33,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..container import Container
-from ..container.meshes import SIDE
+from ..projection import front_half
 from ..tolerances import NORM_EPS
 from ..transforms import as_rigid, invert
 
@@ -275,6 +275,36 @@ def liquid_surface_mask(camera: Camera, camera_from_container, container: Contai
     return mask
 
 
-def front_wall_points(curve) -> np.ndarray:
-    """Boolean mask of contact-curve points on the side wall (where wall refraction applies)."""
-    return curve.parts == SIDE
+def seen_contact_line(camera: Camera, camera_from_container, container: Container, curve, *, wall_ior: float):
+    """The front half of a contact curve as seen through the wall: ``(seen, pinhole)`` ``(M, 2)`` pixels.
+
+    Every point of the curve's front half (`geolevel.projection.front_half`) is solved with
+    `seen_through_wall`, whichever face it lies on: a tipped or lying container's level meets
+    its bottom (a T-flask's end wall) as well as its side walls, and both are seen through a
+    wall. ``seen`` keeps the points solved (seen directly through the wall, not through the
+    liquid), in front-half order; ``pinhole`` is the whole front half projected without refraction.
+
+    Examples
+    --------
+    >>> from geolevel.container import box
+    >>> from geolevel.transforms import invert, look_at
+    >>> cam = Camera.from_intrinsics(550, 550, 319.5, 239.5, 640, 480)
+    >>> flask = box("f", width=0.06, depth=0.03, height=0.09, wall=0.002, bottom=0.002, closed=True)
+    >>> up = np.array([1.0, 0.0, 0.0])                         # lying on its side
+    >>> curve = flask.contact_curve(0.01, up, n=256)            # meets the bottom end wall too
+    >>> T = invert(look_at([0.25, -0.15, -0.25], [0.015, 0.0, 0.045], up=up))
+    >>> seen, pinhole = seen_contact_line(cam, T, flask, curve, wall_ior=1.5)
+    >>> len(pinhole), len(seen)
+    (129, 128)
+    """
+    T = as_rigid("camera_from_container", camera_from_container)
+    P = curve.points_in_container @ T[:3, :3].T + T[:3, 3]
+    xy = camera.project(P)
+    ok = np.all(np.isfinite(xy), axis=1)
+    up_c = T[:3, :3] @ curve.up_in_container
+    fh = front_half(xy[ok], P[ok], up_c, curve.parts[ok])
+    if len(fh.xy) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
+    seen = seen_through_wall(camera, T, container, X, wall_ior=wall_ior)
+    return seen[np.all(np.isfinite(seen), axis=1)], fh.xy

@@ -20,8 +20,7 @@ from ..camera import Camera
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..dataset.writer import DatasetWriter, InstanceRecord
 from ..physics import wall_ior
-from ..projection import front_half
-from .groundtruth import SceneSolid, dtld_label, front_wall_points, liquid_surface_mask, raycast, seen_through_wall
+from .groundtruth import SceneSolid, dtld_label, liquid_surface_mask, raycast, seen_contact_line
 from .scene import SceneOptions, SceneSpec, sample_scene
 
 #: Contact-curve points used for the ground truth (before the front half is taken).
@@ -131,18 +130,9 @@ def annotate(spec: SceneSpec):
         h_contact = min(inst.height + inst.meniscus, c.max_height(up_in))
         if inst.height > 0:
             curve = c.contact_curve(h_contact, up_in, n=GT_CURVE_POINTS)
-            P = curve.points_in_container @ T[:3, :3].T + T[:3, 3]
-            xy = cam.project(P)
-            ok = np.all(np.isfinite(xy), axis=1)
-            fh = front_half(xy[ok], P[ok], up_c, curve.parts[ok])
-            X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
-            seen = np.full_like(fh.xy, np.nan)
-            side = front_wall_points(fh)
-            if np.any(side):
-                seen[side] = seen_through_wall(cam, T, c, X[side], wall_ior=wall_ior(c.material))
-            good = np.all(np.isfinite(seen), axis=1)
-            entry["contact_line"] = _resample(seen[good])
-            entry["contact_line_pinhole"] = _resample(fh.xy)
+            seen, pinhole = seen_contact_line(cam, T, c, curve, wall_ior=wall_ior(c.material))
+            entry["contact_line"] = _resample(seen)
+            entry["contact_line_pinhole"] = _resample(pinhole)
             entry["liquid_label"] = dtld_label(c, cam, T, curve)
             surf = liquid_surface_mask(cam, T, c, c.contact_curve(inst.height, up_in, n=GT_CURVE_POINTS), occluder_depth=other_min)
             masks["mask_liquid_surface"] = surf

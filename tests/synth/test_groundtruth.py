@@ -11,10 +11,10 @@ from geolevel.projection import front_half
 from geolevel.synth.groundtruth import (
     SceneSolid,
     dtld_label,
-    front_wall_points,
     liquid_surface_mask,
     raycast,
     refract,
+    seen_contact_line,
     seen_through_wall,
 )
 from geolevel.transforms import invert, look_at, rotation_about
@@ -222,13 +222,22 @@ def test_seen_through_wall_point_behind_the_container_is_not_solved():
     assert np.all(np.isnan(seen_through_wall(CAM, T, BEAKER, back, wall_ior=GLASS)))
 
 
-def test_front_wall_points_marks_the_side():
-    # Tipped over by 75 degrees, a low level meets the bottom as well as the side walls.
-    curve = FLASK.contact_curve(0.005, up=rotation_about([1, 0, 0], np.radians(75)) @ [0, 0, 1.0], n=64)
-    on_side = front_wall_points(curve)
-    assert on_side.dtype == bool and on_side.shape == (64,)
-    assert 0 < on_side.sum() < 64
-    np.testing.assert_array_equal(on_side, curve.parts == SIDE)
+def test_seen_contact_line_keeps_the_points_on_the_bottom_wall():
+    # A flask lying on its side (up is its +x) seen from beyond its bottom end wall: the level
+    # meets that wall as well as the side walls, and both are seen through a wall.
+    up = np.array([1.0, 0.0, 0.0])
+    curve = FLASK.contact_curve(0.01, up, n=256)
+    T = invert(look_at([0.25, -0.15, -0.25], [0.015, 0.0, 0.045], up=up))
+    P = curve.points_in_container @ T[:3, :3].T + T[:3, 3]
+    fh = front_half(CAM.project(P), P, T[:3, :3] @ up, curve.parts)
+    on_side = int((fh.parts == SIDE).sum())
+    assert 0 < on_side < len(fh.xy)
+    seen, pinhole = seen_contact_line(CAM, T, FLASK, curve, wall_ior=GLASS)
+    assert len(seen) >= len(fh.xy) - 2 > on_side
+    np.testing.assert_allclose(pinhole, fh.xy)
+    # Refraction through a 2 mm wall moves a point by a few pixels at most, never to another face.
+    d = np.min(np.linalg.norm(seen[:, None, :] - pinhole[None, :, :], axis=2), axis=1)
+    assert d.max() < 5.0
 
 
 # ---- DTLD labels ---------------------------------------------------------------------------------
