@@ -25,7 +25,6 @@ from ..camera import Camera
 from ..container import Container
 from ..errors import DTypeError, InputError
 from ..fitting import CubicBezierModel, parabolic_peaks, ransac
-from ..projection import front_half
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
 from ..validate import as_direction, as_image, as_points
@@ -231,8 +230,7 @@ def read_level(image, prepared) -> LevelEstimate:
     if not isinstance(prepared, PreparedLevel):
         raise DTypeError(f"`prepared` must come from prepare_level, got {type(prepared).__name__}")
     p = prepared
-    camera, container, T, up_c, up_in, opt, reg = p.camera, p.container, p.camera_from_container, p.up_in_camera, \
-        p.up_in_container, p.options, p.region
+    camera, container, T, up_in, opt, reg = p.camera, p.container, p.camera_from_container, p.up_in_container, p.options, p.region
     hmax, cam_height = p.max_height, p.camera_height
     img = _check_image(image, camera)
     ev = evidence(img, reg.box, reg.mask, rectified=opt.rectify)
@@ -322,7 +320,7 @@ def read_level(image, prepared) -> LevelEstimate:
         if chk is not None:
             conf *= min(1.0, chk.agreement / opt.background_agreement)
             diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)
-    line = _seen_line(T, final, up_c)
+    line = _seen_line(final)
     bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, hmax, opt)
     vol = container.volume(h, up_in)
     return LevelEstimate(status=R.OK, reason="", height=h, volume=vol, fill_fraction=h / hmax, confidence=conf,
@@ -369,16 +367,20 @@ def _confidence(heights, score, j, spread_of):
     return conf, float(snr)
 
 
-def _seen_line(T, curves, up_c):
-    """The front half of the one contact curve in ``curves``, as seen (refraction included)."""
-    xy, P = curves.xy[0], curves.points_in_container[0]
-    ok = np.all(np.isfinite(xy), axis=1) & curves.front[0]
-    if ok.sum() < 2:
+def _seen_line(curves):
+    """The front half of the one contact curve in ``curves`` as seen (refraction included), left to right.
+
+    Its points are the curve's front-facing ones in loop order: the loop is cut at the widest
+    gap between them (the back half), so the arc stays whole where the loop's start falls
+    among them (a lying flask's front face).
+    """
+    xy = curves.xy[0]
+    idx = np.flatnonzero(np.all(np.isfinite(xy), axis=1) & curves.front[0])
+    if len(idx) < 2:
         return np.zeros((0, 2))
-    Pc = apply(T, P[ok])
-    fh = front_half(xy[ok], Pc, up_c) if ok.sum() >= 3 else None
-    line = fh.xy if fh is not None and len(fh.xy) >= 2 else xy[ok][np.argsort(xy[ok][:, 0])]
-    return line
+    gaps = np.diff(np.append(idx, idx[0] + len(xy)))
+    line = xy[np.roll(idx, -(int(np.argmax(gaps)) + 1))]
+    return line[::-1] if line[0, 0] > line[-1, 0] else line
 
 
 def _bezier(camera, T, container, ev, line, up_in, hmax, opt):

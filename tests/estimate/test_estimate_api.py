@@ -250,3 +250,31 @@ def test_no_line_says_what_the_inside_looks_like():
     est = estimate_level(blank, CAM, c, T)
     assert est.status == "no_edge" and "looks like the background beside it" in est.reason
     assert est.diagnostics["inside_delta_e"] == pytest.approx(0.0, abs=0.5)
+
+
+def test_a_lying_flask_line_covers_its_whole_front():
+    # Lying flat (up is its +y), a thin layer meets the long front face, the end walls and the
+    # back face; the loop's first generators fall on the front face, so its front-facing points
+    # wrap around the loop's end. The line must still be the whole front arc, left to right.
+    from geolevel.container import box
+
+    flask = box("flask", width=0.045, depth=0.022, height=0.059, wall=0.001, bottom=0.001, closed=True)
+    up = np.array([0.0, 1.0, 0.0])
+    W = np.eye(4)  # world_from_container: its +y up, its bottom end wall (z = 0) toward the camera
+    W[:3, :3] = np.array([[-1.0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
+    W[:3, 3] = [0.0, 0.0, 0.011]
+    e = np.radians(35.0)
+    T = invert(look_at([0.02, -0.25 * np.cos(e), 0.25 * np.sin(e)], [0.0, 0.03, 0.01])) @ W
+    h = 0.004
+    img = draw_liquid(CAM, flask, T, h, np.random.default_rng(3), up_in_container=up)
+    est = estimate_level(img, CAM, flask, T, up_in_camera=T[:3, :3] @ up)
+    assert est.ok, est.reason
+    assert abs(est.height - h) < 0.5e-3
+    line = est.contact_line
+    assert len(line) >= 10
+    assert np.all(np.diff(line[:, 0]) > 0)
+    # It spans the front of the seen level (all but a face seen at a grazing angle).
+    from geolevel.projection import contact_line_in_image
+
+    ref = contact_line_in_image(CAM, T, flask, h, up_in_camera=T[:3, :3] @ up, n=256).xy
+    assert np.ptp(line[:, 0]) > 0.9 * np.ptp(ref[:, 0])
