@@ -59,7 +59,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..camera import Camera
+from ..camera import Camera, project_points, unproject_normalized
 from ..container import frustum
 from ..errors import DTypeError, GeometryError, InputError
 from ..physics import MENISCUS_RISE_M
@@ -160,6 +160,10 @@ class LiftOptions:
         choice("solver", self.solver, SOLVERS)
 
 
+#: `LiftOptions()`, validated once (it is frozen).
+_DEFAULT_OPTIONS = LiftOptions()
+
+
 def glass_pose(plane: Plane, x: float, y: float) -> np.ndarray:
     """``camera_from_container`` of a glass standing at ``(x, y)`` of the plane frame (m).
 
@@ -173,9 +177,39 @@ def glass_pose(plane: Plane, x: float, y: float) -> np.ndarray:
     """
     if not isinstance(plane, Plane):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
+    return _standing(plane_frame(plane), as_scalar("x", x), as_scalar("y", y))
+
+
+def _standing(camera_from_plane, x, y):
+    """`glass_pose` from the plane's frame (`plane_frame`) and a validated position."""
     T = np.eye(4)
-    T[0, 3], T[1, 3] = as_scalar("x", x), as_scalar("y", y)
-    return plane_frame(plane) @ T
+    T[0, 3], T[1, 3] = x, y
+    return camera_from_plane @ T
+
+
+def _model_keypoints(camera, camera_from_container, c, r0, r1, h, z_contact, wall):
+    """`spill_keypoints` of a pose built here (rigid by construction), with the camera centre ``c`` in its frame (m)."""
+    P = keypoints_3d(c, r0, r1, h, z_contact, wall)
+    R, t = camera_from_container[:3, :3], camera_from_container[:3, 3]
+    return project_points(camera.K, camera.dist, P @ R.T + t)
+
+
+def _normalized_samples(camera, evidence):
+    """The evidence's sampled points, undistorted in one call: ``((x, spans), liquid)``.
+
+    ``x`` ``(n, 3)`` (normalized, homogeneous) holds the rim, base and side points, thinned to
+    `MAX_RIM`, `MAX_BASE` and `MAX_SIDE` (by index, so before undistorting), with each non-empty
+    block's ``(index, slice)`` in ``spans``; ``liquid`` ``(m, 3)`` the liquid-line points. This is
+    `Camera.normalized` without validating the points again: a `GlassEvidence` has.
+    """
+    blocks = (_thin(evidence.rim_points, MAX_RIM), _thin(evidence.base_points, MAX_BASE), _thin(evidence.side_points, MAX_SIDE))
+    x = unproject_normalized(camera.K, camera.dist, np.concatenate([*blocks, evidence.liquid_points]))
+    spans, start = [], 0
+    for k, b in enumerate(blocks):
+        if len(b):
+            spans.append((k, slice(start, start + len(b))))
+        start += len(b)
+    return (x[:start], tuple(spans)), x[start:]
 
 
 def glass_keypoints(camera: Camera, camera_from_container, r0: float, r1: float, h: float, z_contact: float,
@@ -282,6 +316,7 @@ def _model_function():
 
     The Sampson distances of the sampled points to the three conics are evaluated in numpy
     (`_sampson_np`) from ``m`` and chained with ``dm/dv``: the expression graph stays small.
+    The Jacobian is dense, so that both outputs are plain column-major buffers (`_residual_evaluator`).
     """
     if "G" in _FUNCTION:
         return _FUNCTION["G"]
@@ -299,50 +334,100 @@ def _model_function():
     # Conics are defined up to scale: normalise them so that float64 keeps their precision.
     Cr, Cb, D = Cr / ca.norm_fro(Cr), Cb / ca.norm_fro(Cb), D / ca.norm_fro(D)
     m = ca.vertcat(*res, ca.reshape(Cr, 9, 1), ca.reshape(Cb, 9, 1), ca.reshape(D, 9, 1), prior[1] * (th - prior[0]))
-    G = ca.Function("glass_model", [v, q], [m, ca.jacobian(m, v)])
+    G = ca.Function("glass_model", [v, q], [m, ca.densify(ca.jacobian(m, v))], {"cse": True})
     _FUNCTION["G"] = G
     return G
 
 
-def _sampson_np(Ms, x, f):
-    """Sampson distances (px) of points ``x`` ``(n, 3)`` (normalized, homogeneous) to their conics ``Ms`` ``(n, 3, 3)``.
+#: `_model_function`'s outputs are read from one buffer ``[m (36), dm/dv column-major (36 x 5), 0]``:
+#: ``m`` has 8 keypoint rows, 3 conics of 9 and the prior; `_ZERO` indexes the final 0.
+_M_SIZE, _ZERO = 36, 36 * 6
 
-    Returns the distances ``(n,)`` and their gradients in each point's conic ``(n, 9)``
-    (column-major flattening, index ``i + 3 j``, as CasADi's reshape).
+
+def _model_entry(k, row):
+    """Buffer index of ``m[row]`` (``k = 0``) or of ``dm[row] / dv_{k-1}``."""
+    return _M_SIZE * k + row
+
+
+def _model_rows():
+    """``(9, 6)`` buffer indices of the keypoint and prior rows of ``[J | r]``."""
+    return np.array([[_model_entry(k, row) for k in (1, 2, 3, 4, 5, 0)] for row in (*range(8), 35)])
+
+
+def _conic_index():
+    """``(36, 18)`` buffer indices of the matrix ``B`` that turns `_sample_features` into Sampson terms.
+
+    The conics are ``m[8 + 9 b + i + 3 j] = M_b[i, j]`` (column-major, block ``b``: rim, base,
+    side). Rows ``12 b ...`` of ``B`` take block ``b``'s entries; its columns give, for ``M`` and
+    for each ``dM/dv_k``: ``x'Mx`` (columns 0-5), ``(Mx)_0`` (6-11) and ``(Mx)_1`` (12-17).
     """
-    g = np.einsum("nij,nj->ni", Ms, x)  # M x
-    N = (g * x).sum(axis=1)
-    nrm = np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2) + 1e-300
-    den = 2 * nrm
-    # dN/dM_ij = x_i x_j; d den/dM_ij = 2 g_i x_j / nrm for i < 2.
-    grad = x[:, :, None] * x[:, None, :] / den[:, None, None]
-    c = (N / (den * den * nrm))[:, None]
-    grad[:, 0, :] -= c * 2 * g[:, 0:1] * x
-    grad[:, 1, :] -= c * 2 * g[:, 1:2] * x
-    return f * N / den, f * grad.transpose(0, 2, 1).reshape(len(x), 9)
+    idx = np.full((36, 18), _ZERO)
+    for b in range(3):
+        for k in range(6):
+            for p in range(9):  # x'Mx = sum over i, j of M_ij x_i x_j
+                idx[12 * b + p, k] = _model_entry(k, 8 + 9 * b + p)
+            for j in range(3):  # (Mx)_i = sum over j of M_ij x_j, for i = 0, 1
+                idx[12 * b + 9 + j, 6 + k] = _model_entry(k, 8 + 9 * b + 3 * j)
+                idx[12 * b + 9 + j, 12 + k] = _model_entry(k, 8 + 9 * b + 1 + 3 * j)
+    return idx
 
 
-def _pack_samples(blocks):
-    """The rim, base and side points in one ``(n, 3)`` array, with each point's block index ``(n,)``."""
-    pts = [b for b in blocks if len(b)]
-    idx = [np.full(len(b), k) for k, b in enumerate(blocks) if len(b)]
-    if not pts:
-        return np.zeros((0, 3)), np.zeros(0, dtype=int)
-    return np.concatenate(pts), np.concatenate(idx)
+_MODEL_ROWS, _CONIC_INDEX = _model_rows(), _conic_index()
 
 
-def _fast_residuals(G, v, q, samples, f, sample_w):
-    """Residuals and Jacobian: one CasADi call for the model, one vectorized pass for all the samples' Sampson distances."""
-    m, dm = G(v, q)
-    m = np.asarray(m).ravel()
-    dm = np.asarray(dm)
-    x, bi = samples
-    if not len(x):
-        return np.concatenate([m[:8], m[-1:]]), np.concatenate([dm[:8], dm[-1:]])
-    Ms = m[8:35].reshape(3, 3, 3).transpose(0, 2, 1)  # three column-major conics
-    s, ds = _sampson_np(Ms[bi], x, f)
-    Js = np.einsum("nk,nkv->nv", ds, dm[8:35].reshape(3, 9, -1)[bi])
-    return np.concatenate([m[:8], sample_w * s, m[-1:]]), np.concatenate([dm[:8], sample_w * Js, dm[-1:]])
+def _sample_features(samples):
+    """``(n, 36)``: for a point ``x`` of block ``b``, columns ``12 b ...`` hold ``x_i x_j`` (index ``i + 3 j``) then ``x``."""
+    x, spans = samples
+    features = np.concatenate([(x[:, None, :] * x[:, :, None]).reshape(-1, 9), x], axis=1)
+    F = np.zeros((len(x), 36))
+    for b, sl in spans:
+        F[sl, 12 * b : 12 * b + 12] = features[sl]
+    return F
+
+
+def _sampson_np(P, scale):
+    """Sampson distances of points to their conics and their gradients in ``v``, times ``scale``: ``(n,)``, ``(n, 5)``.
+
+    ``P`` ``(n, 18)`` holds each point's ``x'Mx``, ``(Mx)_0``, ``(Mx)_1`` for the conic ``M`` and
+    each ``dM/dv_k`` (`_conic_index`). With ``g = Mx`` the distance is ``x'g / (2 |g_xy|)``,
+    its derivative ``(x'dM x - x'g (g_xy . (dM x)_xy) / |g_xy|^2) / (2 |g_xy|)``.
+    """
+    N, g0, g1 = P[:, :6], P[:, 6:12], P[:, 12:]
+    T = g0 * g0[:, :1] + g1 * g1[:, :1]  # |g_xy|^2, then g_xy . (dM_k x)_xy
+    nrm = np.sqrt(T[:, 0]) + 1e-300
+    c = (0.5 * scale) / nrm
+    return c * N[:, 0], c[:, None] * (N[:, 1:] - (N[:, 0] / (nrm * nrm))[:, None] * T[:, 1:])
+
+
+def _residual_evaluator(q, samples, f, sample_w):
+    """``v -> [J | r]`` ``(n_r, 6)``: the Jacobian and the residuals (px) of one fit, rows keypoints, samples, prior.
+
+    `_model_function` is evaluated through a CasADi buffer bound once to numpy arrays (no
+    conversions per call); the samples' Sampson distances are chained with its Jacobian in a
+    few vectorized numpy operations. One evaluator per fit: concurrent fits share no memory.
+    """
+    G = _model_function()
+    buf, evaluate = G.buffer()
+    v_in, q_in, out = np.zeros(5), np.array(q, dtype=np.float64), np.zeros(_ZERO + 1)
+    buf.set_arg(0, memoryview(v_in))
+    buf.set_arg(1, memoryview(q_in))
+    buf.set_res(0, memoryview(out[:_M_SIZE]))
+    buf.set_res(1, memoryview(out[_M_SIZE:_ZERO]))
+    F = _sample_features(samples)
+    n = len(F)
+    model_rows = np.array([*range(8), n + 8])  # the keypoints' rows and the prior's
+
+    def fun(v):
+        v_in[:] = v
+        evaluate()  # an SX function has no failure mode: no return code to check
+        RJ = np.empty((n + 9, 6))
+        RJ[model_rows] = out.take(_MODEL_ROWS)
+        if n:
+            RJ[8:-1, 5], RJ[8:-1, :5] = _sampson_np(F @ out.take(_CONIC_INDEX), f * sample_w)
+        return RJ
+
+    fun.keep_alive = (buf, v_in, q_in, out)  # `evaluate` holds neither the buffer object nor the arrays
+    return fun
 
 
 def _thin(pts, n):
@@ -377,35 +462,42 @@ def _parameters(hc, f, Rp, tp, kp_n, kw, rim, base, side, prior, sample_w):
 
 
 def _solve_lm(fun, v0, opt, lower, upper):
-    """IRLS Levenberg-Marquardt on the pseudo-Huber cost; returns v, weights, iterations, status."""
+    """IRLS Levenberg-Marquardt on the pseudo-Huber cost of ``fun(v) = [J | r]``; returns v, r, J, weights, iterations, status."""
+    from scipy.linalg import lapack  # LAPACK's gesv, as numpy.linalg.solve, without its ~5 us of Python per 5 x 5 solve
+
     delta = opt.robust_scale_px
     v = v0.copy()
     lam = 1e-3
+    eye, tiny = np.eye(5), 1e-12 * np.eye(5)
 
-    def robust(rr):
-        return float(np.sum(2 * delta**2 * (np.sqrt(1 + (rr / delta) ** 2) - 1)))
+    def robust(RJ):
+        """The cost and ``sqrt(1 + (r / delta)^2)``, the inverse of the IRLS weight; inf if a residual is not finite."""
+        S = np.sqrt(1 + (RJ[:, 5] / delta) ** 2)
+        c = float(np.sum(2 * delta**2 * (S - 1)))
+        return (c if math.isfinite(c) else math.inf), S
 
-    r, J = fun(v)
-    cost = robust(r)
+    RJ = fun(v)
+    cost, S = robust(RJ)
     it = 0
     status = "max_iterations"
     for _ in range(opt.iterations):
         it += 1
-        w = 1.0 / np.sqrt(np.sqrt(1 + (r / delta) ** 2))  # sqrt of the IRLS weight
-        Jw, rw = J * w[:, None], r * w
-        A = Jw.T @ Jw
-        g = Jw.T @ rw
+        N = RJ.T @ (RJ / S[:, None])  # [J'WJ, J'Wr] with the IRLS weights W = diag(1 / S)
+        A, g = N[:5, :5], N[:5, 5]
+        D = A * eye + tiny  # diag(A) + 1e-12 I
         improved = False
         for _ in range(10):
-            step = -np.linalg.solve(A + lam * (np.diag(np.diag(A)) + 1e-12 * np.eye(5)), g)
-            vn = np.clip(v + step, lower, upper)
-            rn, Jn = fun(vn)
-            cn = robust(rn) if np.all(np.isfinite(rn)) else np.inf
+            _, _, step, info = lapack.dgesv(A + lam * D, g)
+            if info:
+                raise np.linalg.LinAlgError("Singular matrix")
+            vn = np.minimum(np.maximum(v - step, lower), upper)
+            RJn = fun(vn)
+            cn, Sn = robust(RJn)
             if cn < cost:
                 improved = True
                 dv = np.abs(vn - v).max()
                 gain = (cost - cn) / max(cost, 1e-300)
-                v, r, J, cost = vn, rn, Jn, cn
+                v, RJ, cost, S = vn, RJn, cn, Sn
                 lam = max(lam / 5, 1e-9)
                 break
             lam *= 8
@@ -413,8 +505,7 @@ def _solve_lm(fun, v0, opt, lower, upper):
         if not improved or dv < LM_STEP_TOL or gain < LM_GAIN_TOL:
             status = "converged"
             break
-    w = 1.0 / np.sqrt(1 + (r / delta) ** 2)
-    return v, r, J, w, it, status
+    return v, RJ[:, 5], RJ[:, :5], 1.0 / S, it, status
 
 
 def _solve_ipopt(v0, p, opt, lower, upper):
@@ -442,7 +533,7 @@ def _check(camera, plane, evidence, options):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
     if not isinstance(evidence, GlassEvidence):
         raise DTypeError(f"`evidence` must be a GlassEvidence, got {type(evidence).__name__}")
-    opt = options or LiftOptions()
+    opt = options or _DEFAULT_OPTIONS
     if not isinstance(opt, LiftOptions):
         raise DTypeError(f"`options` must be LiftOptions, got {type(opt).__name__}")
     return opt
@@ -462,7 +553,9 @@ def _initial(kp_n, has, hc, C, Cinv, plane, opt):
     For each height the two rim-side keypoints are lifted onto the plane raised by it: their
     midpoint and half distance are the rim's centre and radius, the base keypoint's offset from
     the axis gives the base radius; the height whose model best reprojects the top-front and
-    base keypoints wins.
+    base keypoints wins. The error is often flat to rounding over many heights (the base radius
+    clipped to the taper range), so the winner, hence the fit's start, depends on the last bits
+    of this arithmetic: keep it as it is for reproducible results.
     """
     rays = np.concatenate([kp_n, np.ones((len(kp_n), 1))], axis=1)
     den = rays @ plane.normal
@@ -490,9 +583,14 @@ def _initial(kp_n, has, hc, C, Cinv, plane, opt):
     if not ok.any():
         return None
     k = int(np.flatnonzero(ok)[np.argmin(err[ok])])
-    R1 = float(np.clip(r1[k], *opt.radius_range))
-    taper = float(np.clip(math.atan2(R1 - r0[k], hs[k]), *opt.taper_range))
+    R1 = _clamp(float(r1[k]), *opt.radius_range)
+    taper = _clamp(math.atan2(R1 - r0[k], hs[k]), *opt.taper_range)
     return np.array([centre[k, 0], centre[k, 1], math.log(R1), math.log(hs[k]), taper])
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float, without numpy's per-call cost (NaN stays NaN)."""
+    return min(max(x, lo), hi)
 
 
 def _covariance(J, w, sigma):
@@ -504,33 +602,43 @@ def _covariance(J, w, sigma):
         return np.full((5, 5), np.inf)
 
 
-def _liquid(kp_fluid_n, liquid_n, fit, Rp, tp, hc, f, opt):
-    """Contact height (m above the outer bottom) from the fluid keypoint and liquid-line points, and its std."""
+def _liquid(kp_fluid_n, liquid_x, fit, Rp, tp, f, opt):
+    """Contact height (m above the outer bottom) from the fluid keypoint and liquid-line points, and its std.
+
+    ``kp_fluid_n`` ``(2,)`` (or None) and ``liquid_x`` ``(m, 3)`` are normalized, the latter
+    homogeneous. A search over 241 heights ``z``, refined by a parabola through the best one and
+    its neighbours. At each height the liquid-line points are scored by their Sampson distances
+    to the image of the inner circle there, whose point conic is in closed form: the circle's
+    plane maps to the image by ``H = Rp M``, ``M = [e_x, e_y, o]`` with ``o = (bx, by, z) + Rp' tp``
+    the centre in the plane frame, so ``C = L' diag(1/r^2, 1/r^2, -1) L`` with ``L = M^-1 Rp'``.
+    """
     bx, by, r1, h, th = fit
     t = math.tan(th)
     r0 = r1 - h * t
-    c = np.array([-bx, -by, hc])
-    X = c[:2] / np.linalg.norm(c[:2])
+    X = np.array([-bx, -by]) / math.hypot(bx, by)  # from the axis toward the camera (its foot is the origin)
     z_lo, z_hi = opt.bottom, h
     zs = np.linspace(z_lo, z_hi, 241)
     cost = np.zeros_like(zs)
     r_in = r0 + zs * t - opt.wall * math.sqrt(1 + t * t)
     if kp_fluid_n is not None:
-        Q = np.stack([bx + r_in * X[0], by + r_in * X[1], zs], axis=1) @ Rp.T + tp
+        # The inner wall's front point at each height, (bx, by, 0) + r_in X + z e_z in the plane frame, in the camera's.
+        Q = (Rp[:, :2] @ [bx, by] + tp) + r_in[:, None] * (Rp[:, :2] @ X) + zs[:, None] * Rp[:, 2]
         e = f * (Q[:, :2] / Q[:, 2:] - kp_fluid_n)
         cost += (e**2).sum(axis=1)
-    if len(liquid_n):
+    if len(liquid_x):
         d = opt.robust_scale_px
-        x = np.concatenate([liquid_n, np.ones((len(liquid_n), 1))], axis=1)
-        centres = np.stack([np.full_like(zs, bx), np.full_like(zs, by), zs], axis=1) @ Rp.T + tp
-        H = np.stack([np.broadcast_to(Rp[:, 0], centres.shape), np.broadcast_to(Rp[:, 1], centres.shape), centres], axis=2)
-        D = np.zeros((len(zs), 3, 3))
-        D[:, 0, 0] = D[:, 1, 1] = r_in**2
-        D[:, 2, 2] = -1.0
-        Cs = np.linalg.inv(H @ D @ H.transpose(0, 2, 1))  # (Z, 3, 3) point conics of the inner circles
-        g = np.einsum("zij,nj->zni", Cs, x)
-        sd = f * (g * x[None]).sum(axis=2) / (2 * np.hypot(g[..., 0], g[..., 1]) + 1e-300)
-        cost += opt.sample_weight**2 * np.sum(2 * d**2 * (np.sqrt(1 + (sd / d) ** 2) - 1), axis=1)
+        x, n = liquid_x, len(liquid_x)
+        o = Rp.T @ tp
+        inv_s = 1.0 / (zs + o[2])
+        L0 = Rp[:, 0] - ((bx + o[0]) * inv_s)[:, None] * Rp[:, 2]  # rows of L, (Z, 3) each
+        L1 = Rp[:, 1] - ((by + o[1]) * inv_s)[:, None] * Rp[:, 2]
+        L2 = inv_s[:, None] * Rp[:, 2]
+        Cs = ((L0[:, :, None] * L0[:, None, :] + L1[:, :, None] * L1[:, None, :]) / (r_in**2)[:, None, None]
+              - L2[:, :, None] * L2[:, None, :])  # (Z, 3, 3) point conics of the inner circles
+        g = (Cs[:, :2].reshape(-1, 3) @ x.T).reshape(len(zs), 2, n)  # (Cx)_0, (Cx)_1
+        xCx = (f / (2 * d)) * Cs.reshape(-1, 9) @ (x[:, :, None] * x[:, None, :]).reshape(n, 9).T
+        u2 = xCx * xCx / (np.einsum("zkn,zkn->zn", g, g) + 1e-300)  # (Sampson distance / d)^2
+        cost += opt.sample_weight**2 * 2 * d**2 * np.sum(np.sqrt(1 + u2) - 1, axis=1)
     k = int(np.argmin(cost))
     z = zs[k]
     curv = None
@@ -543,7 +651,7 @@ def _liquid(kp_fluid_n, liquid_n, fit, Rp, tp, hc, f, opt):
             curv = den / dz**2
     sigma = max(opt.pixel_sigma, 1e-9)
     std = math.sqrt(2 * sigma**2 / curv) if curv else float("inf")
-    return float(np.clip(z, z_lo, z_hi)), std
+    return _clamp(float(z), z_lo, z_hi), std
 
 
 def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: LiftOptions | None = None) -> GlassEstimate:
@@ -587,7 +695,10 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
     K = camera.K
     f = 0.5 * (K[0, 0] + K[1, 1])
     kp_n = np.full((5, 2), np.nan)
-    kp_n[has] = camera.normalized(kp[has])[:, :2]
+    # Undistorted alone (`Camera.normalized`, the keypoints validated): the iteration runs until all its points
+    # converge, and the search for the start (`_initial`) needs exactly these bits.
+    kp_n[has] = unproject_normalized(camera.K, camera.dist, kp[has])[:, :2]
+    samples, liquid_x = _normalized_samples(camera, evidence)
     C = plane_frame(plane)
     Cinv = np.linalg.inv(C)
     Rp, tp = C[:3, :3], C[:3, 3]
@@ -598,14 +709,12 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
                        "(it is above the horizon)", kp)
     # Upright: base-to-rim in the image runs along the image of the plane's normal.
     if has[1]:
-        a = camera.project(np.stack([foot, foot + 0.05 * plane.normal]))
+        a = project_points(camera.K, camera.dist, np.stack([foot, foot + 0.05 * plane.normal]))
         d_axis, d_obs = a[1] - a[0], kp[1] - kp[0]
-        ang = math.acos(np.clip(d_axis @ d_obs / (np.linalg.norm(d_axis) * np.linalg.norm(d_obs) + 1e-12), -1, 1))
+        ang = math.acos(_clamp(float(d_axis @ d_obs) / (math.hypot(*d_axis) * math.hypot(*d_obs) + 1e-12), -1.0, 1.0))
         if ang > opt.max_axis_angle:
             return failure(R.NOT_UPRIGHT, f"base-to-rim runs {math.degrees(ang):.0f} degrees off the plane's normal in the "
                            "image: the glass is not standing upright on the plane (lying or tilted)", kp)
-    norm = lambda pts: camera.normalized(pts)[:, :2] if len(pts) else np.zeros((0, 2))  # noqa: E731
-    rim_n, base_n, side_n = norm(evidence.rim_points), norm(evidence.base_points), norm(evidence.side_points)
     v0 = _initial(kp_n[:4], has, hc, C, Cinv, plane, opt)
     if v0 is None:
         return failure(R.NO_CONVERGENCE, "no height makes the rim keypoints a circle above the base", kp)
@@ -613,23 +722,24 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
     kp4 = np.where(np.isfinite(kp_n[:4]), kp_n[:4], 0.0)
     lower = np.array([-np.inf, -np.inf, math.log(opt.radius_range[0]), math.log(opt.height_range[0]), opt.taper_range[0]])
     upper = np.array([np.inf, np.inf, math.log(opt.radius_range[1]), math.log(opt.height_range[1]), opt.taper_range[1]])
-    G = _model_function()
-    homog = lambda pts: np.concatenate([pts, np.ones((len(pts), 1))], axis=1)  # noqa: E731
-    samples = _pack_samples((homog(_thin(rim_n, MAX_RIM)), homog(_thin(base_n, MAX_BASE)), homog(_thin(side_n, MAX_SIDE))))
 
     def run(prior):
         q = np.concatenate([[hc, f], Rp.reshape(-1, order="F"), tp, kp4.reshape(-1, order="F"), kw, prior])
-        fun = lambda v: _fast_residuals(G, v, q, samples, f, opt.sample_weight)  # noqa: E731
+        fun = _residual_evaluator(q, samples, f, opt.sample_weight)
         if opt.solver == "ipopt":
-            p = _parameters(hc, f, Rp, tp, kp4, kw, rim_n, base_n, side_n, prior, opt.sample_weight)
+            blocks = [np.zeros((0, 2))] * 3
+            for k, sl in samples[1]:
+                blocks[k] = samples[0][sl, :2]
+            p = _parameters(hc, f, Rp, tp, kp4, kw, *blocks, prior, opt.sample_weight)
             v, its, st = _solve_ipopt(v0, p, opt, lower, upper)
-            r, J = fun(v)
+            RJ = fun(v)
+            r, J = RJ[:, 5], RJ[:, :5]
             w = 1.0 / np.sqrt(1 + (r / opt.robust_scale_px) ** 2)
             return v, r, J, w, its, st
         return _solve_lm(fun, v0, opt, lower, upper)
 
     v, r, J, w, its, st = run(np.array([0.0, 0.0]))
-    n_obs = int(kw.sum() * 2 + min(len(rim_n), MAX_RIM) + min(len(base_n), MAX_BASE) + min(len(side_n), MAX_SIDE))
+    n_obs = int(kw.sum() * 2 + len(samples[0]))
     used = np.abs(J).sum(axis=1) > 0
     rms = float(np.sqrt(np.mean(r[used] ** 2))) if used.any() else float("nan")
     sigma = max(opt.pixel_sigma, rms)
@@ -652,10 +762,10 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
         rms = float(np.sqrt(np.mean(r[:-1][used[:-1]] ** 2))) if used.any() else rms
     bx, by, r1, h, th = float(v[0]), float(v[1]), math.exp(v[2]), math.exp(v[3]), float(v[4])
     r0 = r1 - h * math.tan(th)
-    if not np.isfinite(rms) or rms > opt.max_rms_px:
+    if not math.isfinite(rms) or rms > opt.max_rms_px:
         return failure(R.MODEL_MISMATCH, f"the tapered cylinder leaves {rms:.1f} px RMS of reprojection error "
                        f"(> {opt.max_rms_px:g}): not an upright tumbler-like glass (stemmed, lying, or wrong keypoints)", kp)
-    if np.linalg.norm([bx, by]) <= r1 * 1.05:
+    if math.hypot(bx, by) <= r1 * 1.05:
         return failure(R.MODEL_MISMATCH, "the fitted glass would stand around the camera's foot", kp)
     try:
         container = frustum("unknown-glass", bottom_outer_radius=r0, top_outer_radius=r1, height=h, wall=opt.wall, bottom=opt.bottom)
@@ -675,20 +785,19 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
         if std[name] > 0.05 * scale:
             qs[name] = R.WEAK
             qr[name] = f"std {std[name] * 1e3:.1f} mm is over 5 % of it"
-    T = glass_pose(plane, bx, by)
+    T = _standing(C, bx, by)
     model_kp = np.full((5, 2), np.nan)
     # Liquid.
     z_c, std_z = None, float("inf")
-    liquid_n = norm(evidence.liquid_points)
-    if has[4] or len(liquid_n):
-        z_c, std_z = _liquid(kp_n[4] if has[4] else None, liquid_n, (bx, by, r1, h, th), Rp, tp, hc, f, opt)
-    hmax = container.max_height()
+    if has[4] or len(liquid_x):
+        z_c, std_z = _liquid(kp_n[4] if has[4] else None, liquid_x, (bx, by, r1, h, th), Rp, tp, f, opt)
+    hmax = container.max_height()  # the capacity is then container.volume(hmax), without computing hmax again
     if z_c is None:
         liquid_h = volume = fill = None
         qs["liquid"] = R.NOT_SEEN
         qr["liquid"] = "no fluid keypoint and no liquid line in the evidence"
     else:
-        liquid_h = float(np.clip(z_c - opt.bottom - opt.meniscus, 0.0, hmax))
+        liquid_h = _clamp(z_c - opt.bottom - opt.meniscus, 0.0, hmax)
         if z_c - opt.bottom < opt.meniscus:  # a line at the inner bottom: empty, no meniscus to subtract
             liquid_h = 0.0
         volume = container.volume(liquid_h)
@@ -696,16 +805,16 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
         qs["liquid"] = R.FITTED if std_z < 0.05 * hmax else R.WEAK
         qr["liquid"] = f"contact height std {std_z * 1e3:.1f} mm; bottom {opt.bottom * 1e3:g} mm and meniscus {opt.meniscus * 1e3:g} mm assumed"
     std["contact_height"] = std_z
-    model_kp = spill_keypoints(camera, T, r0, r1, h, z_c if z_c is not None else h / 2, opt.wall)
+    model_kp = _model_keypoints(camera, T, np.array([-bx, -by, hc]), r0, r1, h, z_c if z_c is not None else h / 2, opt.wall)
     if z_c is None:
         model_kp[4] = np.nan
     conf = math.exp(-rms / (2 * opt.robust_scale_px)) * (0.8 if taper_status == R.PRIOR else 1.0) * float(evidence.score)
     if qs["liquid"] == R.WEAK:
         conf *= WEAK_LIQUID_CONFIDENCE
     diagnostics["lift_ms"] = (time.perf_counter() - t0) * 1e3
-    return GlassEstimate(status=R.OK, reason="", confidence=float(np.clip(conf, 0, 1)), radius=r1, bottom_radius=r0, height=h,
+    return GlassEstimate(status=R.OK, reason="", confidence=_clamp(conf, 0.0, 1.0), radius=r1, bottom_radius=r0, height=h,
                          taper=th, wall=opt.wall, bottom=opt.bottom, contact_height=z_c, liquid_height=liquid_h,
-                         fill_fraction=fill, volume=volume, capacity=container.capacity(), camera_from_container=T,
+                         fill_fraction=fill, volume=volume, capacity=container.volume(hmax), camera_from_container=T,
                          keypoints=model_kp, observed_keypoints=kp.copy(), std=std, quantity_status=qs, quantity_reason=qr,
                          rms_px=rms, diagnostics=diagnostics)
 
