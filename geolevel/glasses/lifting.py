@@ -579,7 +579,8 @@ def _initial(kp_n, has, hc, C, Cinv, plane, opt):
         err = ((bfp[:, :2] / bfp[:, 2:] - kp_n[0]) ** 2).sum(axis=1)
         if has[1]:
             err = err + ((tf[:, :2] / tf[:, 2:] - kp_n[1]) ** 2).sum(axis=1)
-    ok = (t > 0).all(axis=1) & (dist > 1.05 * r1) & (r1 > 0) & np.isfinite(err) & (tf[:, 2] > 0) & (bfp[:, 2] > 0)
+    # Only the keypoints present have rays (top_front is optional).
+    ok = (t[:, has[:4]] > 0).all(axis=1) & (dist > 1.05 * r1) & (r1 > 0) & np.isfinite(err) & (tf[:, 2] > 0) & (bfp[:, 2] > 0)
     if not ok.any():
         return None
     k = int(np.flatnonzero(ok)[np.argmin(err[ok])])

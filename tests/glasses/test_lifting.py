@@ -52,6 +52,19 @@ def test_four_keypoints_leave_the_taper_unidentified_and_say_so():
     assert est.diagnostics["taper_unconstrained_deg"] == pytest.approx(math.degrees(math.atan2(0.01, 0.11)), abs=1e-3)
 
 
+def test_top_front_is_optional():
+    # The start search lifts only the keypoints that are there: without top_front the outlines
+    # still give the exact glass, and the three other keypoints alone a rough one.
+    table, T, kp, rim, base, sides = _scene()
+    kp[1] = np.nan
+    est = lift_glass(GlassEvidence(kp, rim_points=rim, base_points=base, side_points=sides), CAM, table)
+    assert est.ok, est.reason
+    assert est.radius == pytest.approx(0.04, abs=1e-6) and est.height == pytest.approx(0.11, abs=1e-6)
+    rough = lift_glass(GlassEvidence(kp), CAM, table)
+    assert rough.ok, rough.reason
+    assert rough.radius == pytest.approx(0.04, rel=0.05) and rough.height == pytest.approx(0.11, rel=0.05)
+
+
 def test_noise_gives_small_errors_and_honest_uncertainties():
     rng = np.random.default_rng(0)
     errs = []
