@@ -283,6 +283,9 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     its bottom (a T-flask's end wall) as well as its side walls, and both are seen through a
     wall. ``seen`` keeps the points solved (seen directly through the wall, not through the
     liquid), in front-half order; ``pinhole`` is the whole front half projected without refraction.
+    A point seen through another wall and then the air inside (a closed container looked into
+    through its top wall) is not solved either, and is left out: its ray would meet the inner
+    surface of the wall it enters by first.
 
     Examples
     --------
