@@ -127,7 +127,16 @@ class Container:
 
     def inner_bottom(self, up=UPRIGHT) -> float:
         """``dot(up, x)`` at the cavity's lowest point: where liquid height 0 is."""
-        return float(self.cavity.support(as_direction("up", up))[0])
+        return self._inner_bottom(as_direction("up", up))
+
+    # The public methods check ``up`` once and pass the unit vector on to these twins.
+    def _inner_bottom(self, u) -> float:
+        """`inner_bottom` of a unit ``(3,)`` array ``u`` (not checked)."""
+        return float(self.cavity._support(u)[0])
+
+    def _max_height(self, u) -> float:
+        """`max_height` of a unit ``(3,)`` array ``u`` (not checked)."""
+        return float(max(0.0, _opening_min(self.cavity, u) - self._inner_bottom(u)))
 
     def max_height(self, up=UPRIGHT) -> float:
         """Highest liquid height (m) before the liquid reaches the opening's lowest point.
@@ -139,18 +148,17 @@ class Container:
         >>> round(c.max_height(), 12)
         0.098
         """
-        u = as_direction("up", up)
-        return float(max(0.0, _opening_min(self.cavity, u) - self.inner_bottom(u)))
+        return self._max_height(as_direction("up", up))
 
     def liquid_plane(self, height, up=UPRIGHT) -> tuple[np.ndarray, float]:
         """The liquid surface ``dot(n, x) = offset`` in the container frame: ``(n, offset)``."""
         u = as_direction("up", up)
         h = as_scalar("height", height, nonnegative=True)
-        return u, float(self.inner_bottom(u) + h)
+        return u, float(self._inner_bottom(u) + h)
 
     def _check_height(self, height, u) -> float:
         h = as_scalar("height", height, nonnegative=True)
-        hmax = self.max_height(u)
+        hmax = self._max_height(u)
         if h > hmax * (1 + 1e-12) + HEIGHT_XTOL_M:
             raise InputError(
                 f"`height` {h * 1e3:.3f} mm is above the opening of {self.name!r} "
@@ -177,12 +185,12 @@ class Container:
         """
         u = as_direction("up", up)
         h = self._check_height(height, u)
-        return float(self.cavity.volume_below(u, self.inner_bottom(u) + h))
+        return float(self.cavity.volume_below(u, self._inner_bottom(u) + h))
 
     def capacity(self, up=UPRIGHT) -> float:
         """Volume (m^3) at `max_height`: the brimful volume for this up."""
         u = as_direction("up", up)
-        return self.volume(self.max_height(u), u)
+        return self.volume(self._max_height(u), u)
 
     def height_for_volume(self, volume, up=UPRIGHT) -> float:
         """Liquid height (m) that holds ``volume`` (m^3): the inverse of `volume`, to 1 nm.
@@ -194,7 +202,7 @@ class Container:
         """
         u = as_direction("up", up)
         v = as_scalar("volume", volume, nonnegative=True)
-        hmax = self.max_height(u)
+        hmax = self._max_height(u)
         vmax = self.volume(hmax, u)
         if v > vmax * (1 + 1e-12):
             raise InputError(
@@ -206,7 +214,7 @@ class Container:
             return hmax
         from scipy import optimize  # imported on first use: `import geolevel` stays fast
 
-        base = self.inner_bottom(u)
+        base = self._inner_bottom(u)
         return float(
             optimize.brentq(lambda h: self.cavity.volume_below(u, base + h) - v, 0.0, hmax, xtol=HEIGHT_XTOL_M, rtol=4 * np.finfo(float).eps)
         )
@@ -229,7 +237,7 @@ class Container:
         u = as_direction("up", up)
         h = self._check_height(height, u)
         n = as_int("n", n, minimum=3)  # a closed loop
-        offset = self.inner_bottom(u) + h
+        offset = self._inner_bottom(u) + h
         sec: Section = self.cavity.section(u, offset, n) if h > 0 else Section()
         return ContactCurve(sec.points, sec.parts, h, u, offset)
 
@@ -262,9 +270,9 @@ class Container:
         """
         u = as_direction("up", up)
         hs = np.asarray(heights, dtype=np.float64).reshape(-1)
-        offsets = self.inner_bottom(u) + hs
-        if hasattr(self.cavity, "wall_points"):
-            return self.cavity.wall_points(u, offsets, n)
+        offsets = self._inner_bottom(u) + hs
+        if hasattr(self.cavity, "_wall_points"):
+            return self.cavity._wall_points(u, offsets, n)
         pts = np.full((len(hs), n, 3), np.nan)
         nrm = np.full((len(hs), n, 3), np.nan)
         for j, off in enumerate(offsets):
@@ -290,7 +298,7 @@ class Container:
         """
         u = as_direction("up", up)
         P = as_points("points_in_container", points_in_container, 3)
-        return P @ u - self.inner_bottom(u)
+        return P @ u - self._inner_bottom(u)
 
     def intersect_inner(self, origins_in_container, directions_in_container) -> RayHits:
         """Rays (container frame) against the inner cavity surface (wall, bottom, opening)."""
@@ -358,7 +366,7 @@ class Container:
         u = as_direction("up", up)
         h = self._check_height(height, u)
         v, f = self.cavity.mesh(segments)
-        return meshes.clip_below(v, f, u, self.inner_bottom(u) + h)
+        return meshes.clip_below(v, f, u, self._inner_bottom(u) + h)
 
     def to_model(self, points_in_container) -> np.ndarray:
         """Points from the container frame to the BOP model frame (m)."""
@@ -372,6 +380,6 @@ def _opening_min(cavity, u) -> float:
     if isinstance(cavity, MeshSolid):
         top = cavity.faces[cavity.labels == TOP]
         if len(top) == 0:  # a closed vessel: the liquid can fill it entirely
-            return cavity.support(u)[1]
+            return cavity._support(u)[1]
         return float((cavity.vertices[np.unique(top)] @ u).min())
     raise GeometryError(f"unknown cavity type {type(cavity).__name__}")

@@ -9,6 +9,9 @@ Each solid answers the questions that liquids and cameras ask, in the container 
 - ``intersect(origins, directions)``: where rays enter and leave the solid;
 - ``mesh(segments)``: a closed triangle mesh for rendering and export.
 
+The public methods validate ``up``; each has a private twin (``_support``, ``_wall_points``)
+on a unit ``up`` already checked by its caller, for the containers' own repeated queries.
+
 `FrustumSolid` (cylinders and tapered cylinders) is exact: volumes are integrals of closed-form
 circular-segment areas, sections and ray hits are solved analytically. `BoxSolid` is exact
 through its (exact) mesh. `MeshSolid` is exact for the mesh it holds.
@@ -154,7 +157,10 @@ class FrustumSolid:
         >>> FrustumSolid(0.0, 1.0, 1.0, 1.0).support(np.array([1.0, 0, 0]))
         (-1.0, 1.0)
         """
-        u = as_direction("up", up)
+        return self._support(as_direction("up", up))
+
+    def _support(self, u) -> tuple[float, float]:
+        """`support` of a unit ``(3,)`` array ``u`` (not checked)."""
         s = math.hypot(u[0], u[1])
         ends = [u[2] * self.z0 - self.r0 * s, u[2] * self.z1 - self.r1 * s]
         tops = [u[2] * self.z0 + self.r0 * s, u[2] * self.z1 + self.r1 * s]
@@ -171,7 +177,7 @@ class FrustumSolid:
         """
         u = as_direction("up", up)
         c = float(offset)
-        lo, hi = self.support(u)
+        lo, hi = self._support(u)
         if c <= lo:
             return 0.0
         if c >= hi:
@@ -218,7 +224,7 @@ class FrustumSolid:
         u = as_direction("up", up)
         c = float(offset)
         n = as_int("n", n, minimum=3)  # a closed loop
-        lo, hi = self.support(u)
+        lo, hi = self._support(u)
         if not lo < c < hi:
             return Section()
         m = max(4 * n, 1024)
@@ -269,7 +275,10 @@ class FrustumSolid:
         >>> p[0, :, 2], nrm[0, 0] + 0.0
         (array([0.5, 0.5, 0.5, 0.5]), array([1., 0., 0.]))
         """
-        u = as_direction("up", up)
+        return self._wall_points(as_direction("up", up), offsets, n)
+
+    def _wall_points(self, u, offsets, n: int = 96):
+        """`wall_points` for a unit ``(3,)`` array ``u`` (not checked)."""
         c = np.asarray(offsets, dtype=np.float64).reshape(-1, 1)
         phi = 2 * np.pi * np.arange(n) / n
         cp, sp = np.cos(phi), np.sin(phi)
@@ -280,9 +289,13 @@ class FrustumSolid:
             z = (c - r00 * w) / den
         z = np.where((z >= self.z0) & (z <= self.z1) & (np.abs(den) > NORM_EPS), z, np.nan)
         r = r00 + k * z
-        pts = np.stack([r * cp, r * sp, z], axis=-1)
-        nrm = np.stack([cp, sp, np.full(n, -k)], axis=-1) / math.sqrt(1 + k * k)
-        return pts, np.broadcast_to(nrm, pts.shape).copy()
+        pts = np.empty(z.shape + (3,))
+        np.multiply(r, cp, out=pts[..., 0])
+        np.multiply(r, sp, out=pts[..., 1])
+        pts[..., 2] = z
+        nrm = np.empty_like(pts)
+        nrm[...] = np.stack([cp, sp, np.full(n, -k)], axis=-1) / math.sqrt(1 + k * k)
+        return pts, nrm
 
     def intersect(self, origins, directions) -> RayHits:
         """Entry and exit of rays ``(N, 3)`` (container frame, m) through the solid.
@@ -437,14 +450,17 @@ class MeshSolid:
 
     def support(self, up) -> tuple[float, float]:
         """``(min, max)`` of ``dot(up, x)`` over the mesh vertices."""
-        u = as_direction("up", up)
+        return self._support(as_direction("up", up))
+
+    def _support(self, u) -> tuple[float, float]:
+        """`support` of a unit ``(3,)`` array ``u`` (not checked)."""
         h = self.vertices @ u
         return float(h.min()), float(h.max())
 
     def volume_below(self, up, offset: float) -> float:
         """Exact volume (m^3) of the mesh part with ``dot(up, x) <= offset``."""
         u = as_direction("up", up)
-        lo, hi = self.support(u)
+        lo, hi = self._support(u)
         if offset <= lo:
             return 0.0
         return meshes.volume_below(self.vertices, self.faces, u, min(float(offset), hi + 1.0))
@@ -557,7 +573,10 @@ class BoxSolid(MeshSolid):
         >>> p[0, :, 2]
         array([0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.25])
         """
-        u = as_direction("up", up)
+        return self._wall_points(as_direction("up", up), offsets, n)
+
+    def _wall_points(self, u, offsets, n: int = 96):
+        """`wall_points` for a unit ``(3,)`` array ``u`` (not checked)."""
         c = np.asarray(offsets, dtype=np.float64).reshape(-1, 1)
         lo = np.array([-self.half_x, -self.half_y, self.z0])
         hi = np.array([self.half_x, self.half_y, self.z1])

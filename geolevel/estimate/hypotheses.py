@@ -55,31 +55,58 @@ def project_curves(camera, camera_from_container, container, heights, up_in_cont
     top = container.max_height(up_in_container)
     hs = np.minimum(np.asarray(heights, dtype=np.float64) + lift, top)
     P, N = container.wall_points(hs, up_in_container, options.generators)
+    # Vector algebra on (J, n) planes of components: numpy broadcasts a (3,) or (J, n, 1)
+    # operand against (J, n, 3) ones three elements at a time, many times slower.
     C = -T[:3, :3].T @ T[:3, 3]  # camera centre in the container frame
-    V = C - P
-    dist = np.linalg.norm(V, axis=-1, keepdims=True)
-    v = V / np.maximum(dist, NORM_EPS)
-    cos_a = np.einsum("jnk,jnk->jn", v, N)
+    p = [P[..., i] for i in range(3)]
+    nrm_wall = [N[..., i] for i in range(3)]
+    v = [C[i] - p[i] for i in range(3)]
+    dist = np.maximum(np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]), NORM_EPS)
+    v = [vi / dist for vi in v]
+    cos_a = v[0] * nrm_wall[0] + v[1] * nrm_wall[1] + v[2] * nrm_wall[2]
     front = cos_a > 0
     seen = P
     w = container.wall_thickness
     if options.refraction and w:
         # Light from the contact point crosses the wall (thickness w, normal N) and refracts once
         # into air: the camera sees it at the outer-wall exit point, shifted along the wall.
-        tang = v - cos_a[..., None] * N
-        sin_a = np.linalg.norm(tang, axis=-1)
-        t_hat = tang / np.maximum(sin_a, NORM_EPS)[..., None]
+        tang = [v[i] - cos_a * nrm_wall[i] for i in range(3)]
+        sin_a = np.sqrt(tang[0] * tang[0] + tang[1] * tang[1] + tang[2] * tang[2])
         sin_g = sin_a / wall_ior(container.material)
         tan_g = sin_g / np.sqrt(np.maximum(1 - sin_g * sin_g, NORM_EPS))
-        shifted = P + w * N + (w * tan_g)[..., None] * t_hat
-        seen = np.where(front[..., None], shifted, P)
+        shift, sin_safe = w * tan_g, np.maximum(sin_a, NORM_EPS)
+        seen = np.empty_like(P)
+        for i in range(3):  # P + w N + shift * unit tangent, on the front half
+            seen[..., i] = np.where(front, p[i] + w * nrm_wall[i] + shift * (tang[i] / sin_safe), p[i])
     flat = seen.reshape(-1, 3)
     # The functional core keeps NaN rows (no point on the wall there) as NaN.
     xy = project_points(camera.K, camera.dist, flat @ T[:3, :3].T + T[:3, 3]).reshape(seen.shape[:-1] + (2,))
-    tangent = np.roll(xy, -1, axis=1) - np.roll(xy, 1, axis=1)
-    nrm = np.stack([-tangent[..., 1], tangent[..., 0]], axis=-1)
-    nrm /= np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), NORM_EPS)
-    return CurveSet(xy, nrm, front, P)
+    dx = _next(xy[..., 0]) - _previous(xy[..., 0])
+    dy = _next(xy[..., 1]) - _previous(xy[..., 1])
+    length = np.maximum(np.sqrt(dx * dx + dy * dy), NORM_EPS)
+    return CurveSet(xy, _stack_xy(-dy / length, dx / length), front, P)
+
+
+def _finite_xy(xy: np.ndarray) -> np.ndarray:
+    """``(...)`` bool: both coordinates of each ``(..., 2)`` point are finite."""
+    return np.isfinite(xy[..., 0]) & np.isfinite(xy[..., 1])
+
+
+def _next(a: np.ndarray) -> np.ndarray:
+    """Each loop's next point: ``np.roll(a, -1, axis=1)`` (which is slower on views)."""
+    return np.concatenate([a[:, 1:], a[:, :1]], axis=1)
+
+
+def _previous(a: np.ndarray) -> np.ndarray:
+    """Each loop's previous point: ``np.roll(a, 1, axis=1)``."""
+    return np.concatenate([a[:, -1:], a[:, :-1]], axis=1)
+
+
+def _stack_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` points from their coordinate planes (``np.stack(..., axis=-1)``, cheaper)."""
+    out = np.empty(x.shape + (2,), dtype=np.result_type(x, y))
+    out[..., 0], out[..., 1] = x, y
+    return out
 
 
 @dataclass(frozen=True)
@@ -117,20 +144,24 @@ class ScorePlan:
 
 def plan_scores(origin, curves: CurveSet, visible_fn, options: EstimatorOptions, back_ok=True) -> ScorePlan:
     """The `ScorePlan` of ``curves`` seen in a crop at ``origin``; arguments as in `score_curves`."""
-    xy = curves.xy - origin
-    finite = np.all(np.isfinite(xy), axis=-1)
+    x, y = curves.xy[..., 0] - origin[0], curves.xy[..., 1] - origin[1]
+    finite = np.isfinite(x) & np.isfinite(y)
     vis = finite & visible_fn(curves.xy)
     back = np.where(np.broadcast_to(np.asarray(back_ok), curves.front.shape[:1]), options.back_weight, 0.0)
     # Normals of points next to a missing one are NaN: such points carry no weight.
-    has_normal = np.all(np.isfinite(curves.normals), axis=-1)
+    has_normal = _finite_xy(curves.normals)
     weight = np.where(curves.front, 1.0, back[:, None]) * (vis & has_normal)
-    nrm = np.where(has_normal[..., None], curves.normals, 0.0)
-    xy0 = np.where(finite[..., None], xy, -10.0)
+    nrm = _stack_xy(np.where(has_normal, curves.normals[..., 0], 0.0), np.where(has_normal, curves.normals[..., 1], 0.0))
+    xy0 = _stack_xy(np.where(finite, x, -10.0), np.where(finite, y, -10.0))
     d = options.contrast_px * nrm
-    band = np.stack([xy0 - k * d for k in (1.0, 2.0, 3.0)] + [xy0 + k * d for k in (1.0, 2.0, 3.0)])
+    # Each band computed in float64 and rounded once into the float32 plan, as a cast would.
+    band = np.empty((6,) + xy0.shape, np.float32)
+    for i, k in enumerate((1.0, 2.0, 3.0)):
+        np.subtract(xy0, k * d, out=band[i], casting="same_kind")
+        np.add(xy0, k * d, out=band[3 + i], casting="same_kind")
     nb = ((weight > 0) & ~curves.front).sum(axis=1)
     has_back = (back > 0) & (nb >= max(3, options.min_points // 2))
-    return ScorePlan(xy0.astype(np.float32), nrm, band.astype(np.float32), weight, curves.front, back, has_back,
+    return ScorePlan(xy0.astype(np.float32), nrm, band, weight, curves.front, back, has_back,
                      (vis & curves.front).sum(axis=1))
 
 
@@ -188,31 +219,40 @@ def upper_envelopes(curves: CurveSet, box) -> np.ndarray:
     x0, y0, x1, y1 = box
     w = x1 - x0
     J, n = curves.xy.shape[:2]
-    a = (curves.xy - [x0, y0]).reshape(-1, 2)
-    b = np.roll(curves.xy - [x0, y0], -1, axis=1).reshape(-1, 2)
-    seg_j = np.repeat(np.arange(J), n)
-    ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
-    a, b, seg_j = a[ok], b[ok], seg_j[ok]
-    env = np.full((J, w), np.inf)
-    if len(a) == 0:
+    # Segment i of a curve runs from its point i to point i + 1 (the loop closes); a segment
+    # takes part when both ends are finite. Flat arrays over all J * n segments.
+    ax, ay = curves.xy[..., 0] - x0, curves.xy[..., 1] - y0
+    bx, by = _next(ax).ravel(), _next(ay).ravel()
+    finite = _finite_xy(curves.xy)
+    ok = (finite & _next(finite)).ravel()
+    if not ok.any():
         return np.full((J, w), np.nan)
+    ax, ay = ax.ravel(), ay.ravel()
     # Each segment meets the integer columns between its ends: one row per crossing, by linear
     # interpolation (a segment within one column gives its upper end), then the top per column.
-    lo = np.ceil(np.minimum(a[:, 0], b[:, 0]))
-    hi = np.floor(np.maximum(a[:, 0], b[:, 0]))
-    lo, hi = np.maximum(lo, 0), np.minimum(hi, w - 1)
-    count = np.maximum(hi - lo + 1, 0).astype(np.int64)
-    k = np.repeat(np.arange(len(a)), count)
-    col = lo[k] + (np.arange(len(k)) - np.repeat(np.cumsum(count) - count, count))
-    dx = b[k, 0] - a[k, 0]
-    f = np.where(np.abs(dx) > 1e-12, (col - a[k, 0]) / np.where(np.abs(dx) > 1e-12, dx, 1.0), 0.0)
-    row = np.where(np.abs(dx) > 1e-12, a[k, 1] + f * (b[k, 1] - a[k, 1]), np.minimum(a[k, 1], b[k, 1]))
-    np.minimum.at(env, (seg_j[k], col.astype(np.int64)), row)
+    lo = np.maximum(np.ceil(np.minimum(ax, bx)), 0)
+    hi = np.minimum(np.floor(np.maximum(ax, bx)), w - 1)
+    count = np.where(ok, np.maximum(hi - lo + 1, 0), 0).astype(np.int64)
+    start = np.cumsum(count) - count  # of each segment's crossings in the flat list of all
+    dx = bx - ax
+    steep = np.abs(dx) > 1e-12
+    # Crossing columns; ``lo`` is NaN on segments that do not take part (they repeat 0 times).
+    col = np.arange(int(count.sum())) + np.repeat(np.where(ok, lo, 0).astype(np.int64) - start, count)
+    row = np.repeat(ay, count) + (col - np.repeat(ax, count)) / np.repeat(np.where(steep, dx, 1.0), count) * np.repeat(by - ay, count)
+    upper = np.minimum(ay, by)
+    # A segment narrower than 1e-12 px meets one column at most: its upper end there.
+    vertical = np.flatnonzero(~steep & (count > 0))
+    row[start[vertical]] = upper[vertical]
+    # env[j, c] is the flat env[j * w + c]: ufunc.at is many times faster on 1-D indices.
+    row_start = np.arange(J * n) // n * w  # of each segment's hypothesis
+    env = np.full(J * w, np.inf)
+    np.minimum.at(env, col + np.repeat(row_start, count), row)
     # Segments inside one column (no crossing) still mark their column with their upper end.
-    inside = count == 0
-    c_in = np.round(0.5 * (a[inside, 0] + b[inside, 0]))
+    inside = ok & (count == 0)
+    c_in = np.round(0.5 * (ax[inside] + bx[inside]))
     keep = (c_in >= 0) & (c_in < w)
-    np.minimum.at(env, (seg_j[inside][keep], c_in[keep].astype(np.int64)), np.minimum(a[inside, 1], b[inside, 1])[keep])
+    np.minimum.at(env, row_start[inside][keep] + c_in[keep].astype(np.int64), upper[inside][keep])
+    env = env.reshape(J, w)
     return np.where(np.isfinite(env), env, np.nan)
 
 
@@ -251,13 +291,16 @@ def split_index(envelopes: np.ndarray, mask: np.ndarray) -> SplitIndex:
     h_img = mask.shape[0]
     finite = np.isfinite(envelopes)
     top = np.clip(np.ceil(np.where(finite, envelopes, h_img)), 0, h_img).astype(np.int64)  # h_img: never
-    hist = np.bincount((top * w + np.arange(w)[None, :]).ravel(), minlength=(h_img + 1) * w).reshape(h_img + 1, w)
-    first = J - np.cumsum(hist[:h_img], axis=0)
-    covered_somewhere = finite.any(axis=0)[None, :]
-    sel = mask & covered_somewhere & (first > 0) & (first < J)
-    first_sel = first[sel]
-    by_level = np.argsort(first_sel, kind="stable")
-    order = np.flatnonzero(sel)[by_level]
+    # The histogram is laid out column by column, so that the sums down the rows run over
+    # contiguous memory; ``count`` is their (h_img, w) transposed view.
+    hist = np.bincount((np.arange(w)[None, :] * (h_img + 1) + top).ravel(), minlength=(h_img + 1) * w).reshape(w, h_img + 1)
+    count = np.cumsum(hist[:, :h_img], axis=1).T
+    # Covered by some hypothesis (count > 0) but not by the lowest (count < J).
+    sel = mask & (count > 0) & (count < J)
+    first_sel = J - count[sel]
+    # A stable sort of small integers is a radix sort: give it the smallest type that holds them.
+    key = first_sel.astype(np.uint16) if J <= np.iinfo(np.uint16).max else first_sel
+    order = np.flatnonzero(sel)[np.argsort(key, kind="stable")]
     return SplitIndex(J, order, np.cumsum(np.bincount(first_sel, minlength=J)))
 
 

@@ -43,14 +43,14 @@ class Region:
     def visible(self, xy_in_image: np.ndarray) -> np.ndarray:
         """Bool per point (last axis 2): inside ``usable``."""
         x0, y0, x1, y1 = self.box
-        finite = np.all(np.isfinite(xy_in_image), axis=-1)
-        xy = np.where(finite[..., None], xy_in_image, -1e6)
-        xi = np.round(xy[..., 0]).astype(np.int64) - x0
-        yi = np.round(xy[..., 1]).astype(np.int64) - y0
-        ok = finite & (xi >= 0) & (yi >= 0) & (xi < x1 - x0) & (yi < y1 - y0)
-        out = np.zeros(xy_in_image.shape[:-1], dtype=bool)
-        out[ok] = self.usable[yi[ok], xi[ok]]
-        return out
+        w, h = x1 - x0, y1 - y0
+        x, y = xy_in_image[..., 0], xy_in_image[..., 1]
+        finite = np.isfinite(x) & np.isfinite(y)
+        xi = np.round(np.where(finite, x, -1e6)).astype(np.int64) - x0
+        yi = np.round(np.where(finite, y, -1e6)).astype(np.int64) - y0
+        ok = finite & (xi >= 0) & (yi >= 0) & (xi < w) & (yi < h)
+        # Points off the crop read its first pixel, then are cleared by ``ok``.
+        return ok & self.usable.ravel()[np.where(ok, yi * w + xi, 0)]
 
 
 def region(camera, camera_from_container, container, occluders=(), margin_px: float = 4.0, pad_px: int = 8, behind=(),
@@ -76,35 +76,30 @@ def region(camera, camera_from_container, container, occluders=(), margin_px: fl
         return None
     shape = (y1 - y0, x1 - x0)
 
-    def fill(p):
+    def fill(polygons):
+        # One canvas per group: each polygon sets its own pixels, so the canvas is their union.
         m = np.zeros(shape, dtype=np.uint8)
-        pts = np.round((p - [x0, y0]) * 16).astype(np.int32).reshape(-1, 1, 2)
-        cv2.fillPoly(m, [pts], 1, lineType=cv2.LINE_8, shift=4)
-        return m.astype(bool)
+        for p in polygons:
+            if len(p) >= 3:
+                pts = np.round((np.asarray(p, dtype=np.float64) - [x0, y0]) * 16).astype(np.int32).reshape(-1, 1, 2)
+                cv2.fillPoly(m, [pts], 1, lineType=cv2.LINE_8, shift=4)
+        return m.view(bool)  # 0 and 1 only
 
-    own = fill(poly)
-    n_own = int(own.sum())
+    own = fill([poly])
+    n_own = np.count_nonzero(own)
     if n_own == 0:
         return None
-    mask = own.copy()
-    for occ in occluders:
-        if len(occ) >= 3:
-            mask &= ~fill(np.asarray(occ, dtype=np.float64))
-    usable = cv2.erode(mask.astype(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)).astype(bool) if k > 0 else mask
-    seen_through = np.zeros(shape, dtype=bool)
-    for b in behind:
-        if len(b) >= 3:
-            seen_through |= fill(np.asarray(b, dtype=np.float64))
-    n_vis = max(1, int(mask.sum()))
+    hidden = fill(occluders)
+    mask = own & ~hidden
+    usable = cv2.erode(mask.view(np.uint8), np.ones((2 * k + 1, 2 * k + 1), np.uint8)).view(bool) if k > 0 else mask
+    seen_through = fill(behind)
+    n_mask = np.count_nonzero(mask)
     beside = None
     if beside_px > 0:
         # Distance (px) of each pixel outside the outline to its nearest inside pixel.
-        d = cv2.distanceTransform((~own).astype(np.uint8), cv2.DIST_L2, 3)
-        beside = (d > k) & (d <= k + beside_px)
-        for o in (*occluders, *behind):
-            if len(o) >= 3:
-                beside &= ~fill(np.asarray(o, dtype=np.float64))
-    return Region((x0, y0, x1, y1), mask, usable, float(mask.sum() / n_own), float((seen_through & mask).sum() / n_vis),
+        d = cv2.distanceTransform((~own).view(np.uint8), cv2.DIST_L2, 3)
+        beside = (d > k) & (d <= k + beside_px) & ~(hidden | seen_through)
+    return Region((x0, y0, x1, y1), mask, usable, float(n_mask / n_own), float(np.count_nonzero(seen_through & mask) / max(1, n_mask)),
                   beside)
 
 
@@ -163,16 +158,16 @@ def structure_mask(camera, camera_from_container, container, box, half_width_px:
         outer_bottom[:, 2] = 0.0
         rings += [outer_bottom, outer[1]]
     T = camera_from_container
+    # All rings are moved and projected at once (rows without a point stay NaN).
+    rings = np.stack(rings)
+    in_camera = (rings.reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]).reshape(rings.shape)
+    xy = (project_points(camera.K, camera.dist, in_camera.reshape(-1, 3)) - [x0, y0]).reshape(rings.shape[:-1] + (2,))
+    ok = np.isfinite(rings).all(axis=-1)
+    # A ring is drawn where it has 3 points or more, none of them behind the camera.
+    drawn = (ok.sum(axis=1) >= 3) & ~np.any(ok & (in_camera[..., 2] <= 0), axis=1)
+    fixed = np.round(xy * 16)  # 4 fractional bits (shift=4)
+    loops = [fixed[i, ok[i]].astype(np.int32).reshape(-1, 1, 2) for i in np.flatnonzero(drawn)]
     m = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    thick = max(1, int(round(2 * half_width_px)))
-    for ring in rings:
-        ok = np.all(np.isfinite(ring), axis=1)
-        if ok.sum() < 3:
-            continue
-        Pc = ring[ok] @ T[:3, :3].T + T[:3, 3]
-        if np.any(Pc[:, 2] <= 0):
-            continue
-        xy = project_points(camera.K, camera.dist, Pc) - [x0, y0]
-        pts = np.round(xy * 16).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(m, [pts], True, 1, thickness=thick, lineType=cv2.LINE_8, shift=4)
-    return m.astype(bool)
+    if loops:
+        cv2.polylines(m, loops, True, 1, thickness=max(1, int(round(2 * half_width_px))), lineType=cv2.LINE_8, shift=4)
+    return m.view(bool)
