@@ -18,6 +18,9 @@ from .errors import InputError
 from .tolerances import NORM_EPS, RIGID_ATOL
 from .validate import as_direction, as_matrix, as_points
 
+#: The last row of every rigid transform.
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
 
 def as_rigid(name: str, value) -> np.ndarray:
     """``value`` checked to be a rigid ``(4, 4)`` transform (rotation + translation), a copy.
@@ -36,7 +39,8 @@ def as_rigid(name: str, value) -> np.ndarray:
     geolevel.errors.InputError: `camera_from_container` must be rigid: |R^T R - I| = 3 > 1e-06
     """
     T = as_matrix(name, value, (4, 4))
-    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=RIGID_ATOL, rtol=0.0):
+    # The entries are finite (as_matrix): a plain max is np.allclose(..., rtol=0) at a tenth of its cost.
+    if float(np.abs(T[3] - _LAST_ROW).max()) > RIGID_ATOL:
         raise InputError(f"`{name}` must have last row [0, 0, 0, 1], got {T[3].tolist()}")
     R = T[:3, :3]
     err = float(np.abs(R.T @ R - np.eye(3)).max())

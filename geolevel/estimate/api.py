@@ -147,6 +147,11 @@ def prepare_level(camera: Camera, container: Container, camera_from_container, u
     >>> [read_level(f, prep).status for f in frames]
     ['no_edge', 'no_edge']
     """
+    return _prepare_level(camera, container, camera_from_container, up_in_camera, options, occluders, behind)
+
+
+def _prepare_level(camera, container, camera_from_container, up_in_camera, options, occluders, behind, outline=None):
+    """`prepare_level`, with the container's outline (`silhouette_polygon`) when the caller has it."""
     opt = options or EstimatorOptions()
     if not isinstance(opt, EstimatorOptions):
         raise DTypeError(f"`options` must be EstimatorOptions, got {type(opt).__name__}")
@@ -159,7 +164,8 @@ def prepare_level(camera: Camera, container: Container, camera_from_container, u
         return failure(R.BEHIND_CAMERA, "the container is behind the camera")
     if np.any(depth <= MIN_DEPTH_M):
         return failure(R.OUT_OF_VIEW, "the container reaches behind the camera plane")
-    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind, beside_px=opt.background_px)
+    reg = region(camera, T, container, occluders, margin_px=opt.silhouette_margin_px, behind=behind, beside_px=opt.background_px,
+                 outline=outline)
     if reg is None:
         return failure(R.OUT_OF_VIEW, "the container's outline misses the image")
     if reg.usable.sum() < 50:
@@ -463,11 +469,20 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
+    items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
+    return _by_depth(items, _outlines(camera, items))
+
+
+def _outlines(camera, items):
+    """The image outline (`silhouette_polygon`) of each ``(container, checked pose)``."""
     from ..projection import silhouette_polygon
 
-    items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
+    return [silhouette_polygon(camera, T, c) for c, T in items]
+
+
+def _by_depth(items, outlines):
+    """`outlines_by_depth` of checked ``items`` whose ``outlines`` are known."""
     dist = [float(np.linalg.norm(T[:3, 3])) for _, T in items]
-    outlines = [silhouette_polygon(camera, T, c) for c, T in items]
     others = [[k for k in range(len(items)) if k != i] for i in range(len(items))]
     return [([outlines[k] for k in ks if dist[k] < dist[i]], [outlines[k] for k in ks if dist[k] >= dist[i]])
             for i, ks in enumerate(others)]
@@ -497,5 +512,6 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     image with ``[read_level(image, p) for p in prepared]``.
     """
     items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
-    return [prepare_level(camera, c, T, up_in_camera, options, occluders=occ, behind=far)
-            for (c, T), (occ, far) in zip(items, outlines_by_depth(camera, items))]
+    outlines = _outlines(camera, items)
+    return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)
+            for (c, T), own, (occ, far) in zip(items, outlines, _by_depth(items, outlines))]

@@ -54,15 +54,16 @@ class Region:
 
 
 def region(camera, camera_from_container, container, occluders=(), margin_px: float = 4.0, pad_px: int = 8, behind=(),
-           beside_px: int = 0):
+           beside_px: int = 0, outline=None):
     """The `Region` of a posed container, or None if its outline misses the image.
 
     ``occluders`` are ``(M, 2)`` outline polygons of nearer containers, ``behind`` of farther ones;
-    ``beside_px > 0`` also builds `Region.beside` (the crop is padded to hold it).
+    ``beside_px > 0`` also builds `Region.beside` (the crop is padded to hold it). ``outline`` is
+    the container's own (`silhouette_polygon`) when the caller has already projected it.
     """
     import cv2
 
-    poly = silhouette_polygon(camera, camera_from_container, container)
+    poly = silhouette_polygon(camera, camera_from_container, container) if outline is None else outline
     if len(poly) < 3:
         return None
     k = int(np.ceil(margin_px))
