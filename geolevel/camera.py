@@ -164,7 +164,15 @@ class Camera:
         array([[0., 0., 1.]])
         """
         v = self.normalized(xy_in_image)
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
+        # np.linalg.norm(v, axis=1) from the columns, and one division per column: a trailing
+        # axis of 3 reduces and broadcasts slowly.
+        x, y, z = v[:, 0], v[:, 1], v[:, 2]
+        norm = np.sqrt(x * x + y * y + z * z)
+        out = np.empty_like(v)
+        np.divide(x, norm, out=out[:, 0])
+        np.divide(y, norm, out=out[:, 1])
+        np.divide(z, norm, out=out[:, 2])
+        return out
 
     def in_image(self, xy_in_image, margin: float = 0.0) -> np.ndarray:
         """``(N,)`` bool: pixel inside the image area, shrunk by ``margin`` pixels; NaN is False.
@@ -274,25 +282,38 @@ def distort_normalized(dist: np.ndarray, xn: np.ndarray) -> np.ndarray:
     >>> distort_normalized(np.array([0.1, 0, 0, 0, 0]), np.array([[1.0, 0.0]]))
     array([[1.1, 0. ]])
     """
+    return np.stack(_distort_xy(dist, xn[:, 0], xn[:, 1]), axis=1)
+
+
+def _distort_xy(dist, x, y):
+    """`distort_normalized` on the coordinate planes ``x``, ``y``: ``(xd, yd)``."""
     k1, k2, p1, p2, k3 = dist
-    x, y = xn[:, 0], xn[:, 1]
     r2 = x * x + y * y
     radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
     xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return np.stack([xd, yd], axis=1)
+    return xd, yd
 
 
 def project_points(K: np.ndarray, dist: np.ndarray, points_in_camera: np.ndarray) -> np.ndarray:
     """Functional core of `Camera.project` on validated arrays (NaN behind the camera)."""
     z = points_in_camera[:, 2]
-    out = np.full((points_in_camera.shape[0], 2), np.nan)
     ok = z > MIN_DEPTH_M
-    xn = points_in_camera[ok, :2] / z[ok, None]
+    everywhere = bool(ok.all())
+    # Coordinates apart, and rows selected only when some are behind the camera (the usual
+    # case has none): boolean row selection and (N, 2) broadcasting cost more than the arithmetic.
+    P, z = (points_in_camera, z) if everywhere else (points_in_camera[ok], z[ok])
+    x, y = P[:, 0] / z, P[:, 1] / z
     if np.any(dist != 0.0):
-        xn = distort_normalized(dist, xn)
-    out[ok, 0] = K[0, 0] * xn[:, 0] + K[0, 1] * xn[:, 1] + K[0, 2]
-    out[ok, 1] = K[1, 1] * xn[:, 1] + K[1, 2]
+        x, y = _distort_xy(dist, x, y)
+    out = np.empty((points_in_camera.shape[0], 2))
+    if everywhere:
+        out[:, 0] = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+        out[:, 1] = K[1, 1] * y + K[1, 2]
+    else:
+        out.fill(np.nan)
+        out[ok, 0] = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+        out[ok, 1] = K[1, 1] * y + K[1, 2]
     return out
 
 
@@ -300,14 +321,16 @@ def unproject_normalized(K: np.ndarray, dist: np.ndarray, xy: np.ndarray) -> np.
     """Functional core of `Camera.normalized`: undistort by fixed-point iteration."""
     yd = (xy[:, 1] - K[1, 2]) / K[1, 1]
     xd = (xy[:, 0] - K[0, 2] - K[0, 1] * yd) / K[0, 0]
-    dn = np.stack([xd, yd], axis=1)
-    xn = dn.copy()
+    x, y = xd, yd
     if np.any(dist != 0.0):
         # Converges for the mild-to-moderate distortion of real lenses (|k1| r^2 < ~0.5).
         tol = UNDISTORT_TOL_PX / max(K[0, 0], K[1, 1])
         for _ in range(UNDISTORT_ITERS):
-            err = distort_normalized(dist, xn) - dn
-            xn = xn - err
-            if np.all(np.abs(err) < tol):
+            dx, dy = _distort_xy(dist, x, y)
+            ex, ey = dx - xd, dy - yd
+            x, y = x - ex, y - ey
+            if np.all(np.abs(ex) < tol) and np.all(np.abs(ey) < tol):
                 break
-    return np.concatenate([xn, np.ones((xn.shape[0], 1))], axis=1)
+    out = np.empty((len(x), 3))
+    out[:, 0], out[:, 1], out[:, 2] = x, y, 1.0
+    return out

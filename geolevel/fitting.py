@@ -24,6 +24,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -104,11 +105,24 @@ SAMPLE_EXTEND = 0.25
 
 
 def bezier_basis(t) -> np.ndarray:
-    """``(N, 4)`` cubic Bernstein basis at parameters ``t``."""
+    """``(N, 4)`` cubic Bernstein basis at parameters ``t``.
+
+    Examples
+    --------
+    >>> bezier_basis([0.0, 0.5]).tolist()
+    [[1.0, 0.0, 0.0, 0.0], [0.125, 0.375, 0.375, 0.125]]
+    """
     t = np.asarray(t, dtype=np.float64).reshape(-1)
     s = 1.0 - t
     st = s * t
-    return np.stack([s * s * s, 3.0 * s * st, 3.0 * st * t, t * t * t], axis=1)
+    # Columns written in place: the fits call this on a few dozen points, where np.stack's
+    # Python costs more than the arithmetic.
+    out = np.empty((len(t), 4))
+    np.multiply(s * s, s, out=out[:, 0])
+    np.multiply(3.0 * s, st, out=out[:, 1])
+    np.multiply(3.0 * st, t, out=out[:, 2])
+    np.multiply(t * t, t, out=out[:, 3])
+    return out
 
 
 @dataclass(frozen=True)
@@ -140,17 +154,24 @@ class CubicBezierModel:
         if not np.all(np.isfinite(p)):
             return FitFailure("non-finite points")
         iterations = (0 if len(p) == 4 else 6) if iterations is None else iterations
-        c = p.mean(axis=0)
-        _, s, vt = np.linalg.svd(p - c, full_matrices=False)
+        # A few dozen points: numpy's wrappers cost more than the arithmetic, so the steps below
+        # take the direct forms of the same computations (LAPACK's gesdd and gelsd, as
+        # np.linalg.svd and lstsq call them; the norm and the parameters from their parts).
+        q = p - p.mean(axis=0)
+        _, s, vt = _svd(q)
         if s[0] <= 1e-9:
             return FitFailure("all points coincide")
         d = vt[0] if vt[0][0] >= 0 else -vt[0]
-        p = p[np.argsort((p - c) @ d, kind="stable")]
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-        if np.any(seg <= 0) and len(p) == 4:
+        p = p[np.argsort(q @ d, kind="stable")]
+        step = p[1:] - p[:-1]
+        seg = np.sqrt(np.add.reduce(step * step, axis=1))  # np.linalg.norm(step, axis=1)
+        if len(p) == 4 and np.any(seg <= 0):
             return FitFailure("repeated points")
-        t = np.concatenate([[0.0], np.cumsum(seg)]) / seg.sum()
-        ctrl, *_ = np.linalg.lstsq(bezier_basis(t), p, rcond=None)
+        t = np.empty(len(p))
+        t[0] = 0.0
+        np.cumsum(seg, out=t[1:])
+        t /= seg.sum()
+        ctrl = _lstsq(bezier_basis(t), p)
         if iterations > 0:
             ctrl, t = _refine_joint(ctrl, p, t, iterations)
         if not np.all(np.isfinite(ctrl)):
@@ -186,32 +207,28 @@ class CubicBezierModel:
         p = np.asarray(data, dtype=np.float64)
         idx = np.asarray(samples, dtype=np.int64).reshape(-1, cls.SAMPLE_SIZE)
         S = p[idx]  # (T, 4, 2)
-        finite = np.all(np.isfinite(S), axis=(1, 2))
+        finite = np.isfinite(S).all(axis=(1, 2))
         S = np.where(finite[:, None, None], S, 0.0)
-        c = S.mean(axis=1, keepdims=True)
-        _, sv, vt = np.linalg.svd(S - c, full_matrices=False)
+        Q = S - S.mean(axis=1, keepdims=True)
+        _, sv, vt = np.linalg.svd(Q, full_matrices=False)
         d = vt[:, 0, :]
         d = np.where(d[:, :1] >= 0, d, -d)
-        order = np.argsort(np.einsum("tkd,td->tk", S - c, d), axis=1, kind="stable")
-        S = np.take_along_axis(S, order[..., None], axis=1)
-        seg = np.linalg.norm(np.diff(S, axis=1), axis=2)
-        ok = finite & (sv[:, 0] > 1e-9) & np.all(seg > 0, axis=1)
-        tt = np.concatenate([np.zeros((len(S), 1)), np.cumsum(seg, axis=1)], axis=1) / np.maximum(seg.sum(axis=1, keepdims=True), 1e-300)
+        order = np.argsort(np.einsum("tkd,td->tk", Q, d), axis=1, kind="stable")
+        S = S[np.arange(len(S))[:, None], order]
+        step = S[:, 1:] - S[:, :-1]
+        seg = np.sqrt(np.add.reduce(step * step, axis=2))  # np.linalg.norm(step, axis=2)
+        ok = finite & (sv[:, 0] > 1e-9) & (seg > 0).all(axis=1)
+        tt = np.zeros((len(S), 4))
+        np.cumsum(seg, axis=1, out=tt[:, 1:])
+        tt /= np.maximum(seg.sum(axis=1, keepdims=True), 1e-300)
         B = bezier_basis(tt.ravel()).reshape(len(S), 4, 4)
         B = np.where(ok[:, None, None], B, np.eye(4))
         ctrl = np.linalg.solve(B, S)  # (T, 4, 2)
-        ok &= np.all(np.isfinite(ctrl), axis=(1, 2))
+        ok &= np.isfinite(ctrl).all(axis=(1, 2))
         # A minimal sample's curve runs on past its outer points: the good points beyond them
         # must count for it, so it is scored over parameters extended by SAMPLE_EXTEND each way.
-        poly = bezier_basis(_polyline_params(SAMPLE_EXTEND)) @ ctrl  # (T, 49, 2)
-        # Point-to-segment distances with x and y apart (a trailing axis of 2 reduces slowly).
-        ax, ay = poly[:, None, :-1, 0], poly[:, None, :-1, 1]  # (T, 1, 32)
-        dx, dy = poly[:, None, 1:, 0] - ax, poly[:, None, 1:, 1] - ay
-        L2 = np.maximum(dx * dx + dy * dy, 1e-30)
-        wx, wy = p[None, :, None, 0] - ax, p[None, :, None, 1] - ay  # (T, N, 32)
-        u = np.clip((wx * dx + wy * dy) / L2, 0.0, 1.0)
-        ex, ey = wx - u * dx, wy - u * dy
-        dist = np.sqrt((ex * ex + ey * ey).min(axis=2))
+        poly = _polyline_basis(SAMPLE_EXTEND) @ ctrl  # (T, 49, 2)
+        dist = _polyline_distance(p, poly)  # (T, N)
         return np.where(ok[:, None], dist, np.inf), ok
 
     def points(self, n: int = 50) -> np.ndarray:
@@ -229,7 +246,38 @@ class CubicBezierModel:
         (32 segments per unit of parameter).
         """
         p = np.asarray(data, dtype=np.float64)
-        return _polyline_distance(p, bezier_basis(_polyline_params(extend)) @ self.control_points)
+        return _polyline_distance(p, _polyline_basis(extend) @ self.control_points)
+
+
+def _svd(a: np.ndarray):
+    """``np.linalg.svd(a, full_matrices=False)`` of a float64 ``(M, N)`` array: ``(u, s, vt)``.
+
+    LAPACK's gesdd with the optimal workspace, as numpy calls it, without numpy's wrapper.
+    """
+    from scipy.linalg import lapack
+
+    m, n = a.shape
+    lwork, _ = lapack.dgesdd_lwork(m, n, compute_uv=1, full_matrices=0)
+    u, s, vt, info = lapack.dgesdd(a, compute_uv=1, full_matrices=0, lwork=int(lwork))
+    if info > 0:
+        raise np.linalg.LinAlgError("SVD did not converge")
+    return u, s, vt
+
+
+def _lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(a, b, rcond=None)[0]`` for float64 ``a`` ``(M, N)``, ``b`` ``(M, K)``.
+
+    LAPACK's gelsd with numpy's default cutoff and the optimal workspace, as numpy calls it.
+    """
+    from scipy.linalg import lapack
+
+    m, n = a.shape
+    rcond = np.finfo(np.float64).eps * max(m, n)
+    work, iwork, _ = lapack.dgelsd_lwork(m, n, b.shape[1], cond=rcond)
+    x, _, _, info = lapack.dgelsd(a, b, int(work), int(iwork), cond=rcond)
+    if info > 0:
+        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+    return x[:n]
 
 
 def _polyline_params(extend: float) -> np.ndarray:
@@ -237,20 +285,46 @@ def _polyline_params(extend: float) -> np.ndarray:
     return np.linspace(-extend, 1.0 + extend, 1 + int(round(32 * (1 + 2 * extend))))
 
 
+@lru_cache(maxsize=4)
+def _polyline_basis(extend: float) -> np.ndarray:
+    """Read-only `bezier_basis` of `_polyline_params`: the same few matrices for every curve."""
+    B = bezier_basis(_polyline_params(extend))
+    B.setflags(write=False)
+    return B
+
+
 def _polyline_distance(p, poly):
-    # x and y apart: a trailing axis of 2 reduces slowly.
-    ax, ay = poly[None, :-1, 0], poly[None, :-1, 1]
-    dx, dy = poly[None, 1:, 0] - ax, poly[None, 1:, 1] - ay
+    """``(..., N)`` distances of points ``p`` ``(N, 2)`` to polylines ``poly`` ``(..., M, 2)``."""
+    # x and y apart (a trailing axis of 2 reduces slowly); the (..., N, M - 1) products are
+    # computed in place: fresh temporaries of that size cost more than the arithmetic.
+    ax, ay = poly[..., None, :-1, 0], poly[..., None, :-1, 1]  # (..., 1, M - 1)
+    dx, dy = poly[..., None, 1:, 0] - ax, poly[..., None, 1:, 1] - ay
     L2 = np.maximum(dx * dx + dy * dy, 1e-30)
-    wx, wy = p[:, None, 0] - ax, p[:, None, 1] - ay
-    t = np.clip((wx * dx + wy * dy) / L2, 0.0, 1.0)
-    ex, ey = wx - t * dx, wy - t * dy
-    return np.sqrt((ex * ex + ey * ey).min(axis=1))
+    wx, wy = p[:, None, 0] - ax, p[:, None, 1] - ay  # (..., N, M - 1)
+    t = wx * dx
+    t += wy * dy
+    t /= L2
+    np.maximum(t, 0.0, out=t)  # np.clip(t, 0, 1), without its Python
+    np.minimum(t, 1.0, out=t)
+    dx = t * dx
+    wx -= dx  # the offset from the nearest point of each segment
+    np.multiply(t, dy, out=dx)
+    wy -= dx
+    wx *= wx
+    wy *= wy
+    wx += wy
+    return np.sqrt(wx.min(axis=-1))
 
 
 def _derivative(ctrl, t):
+    """``(N, 2)`` derivative of the curve ``ctrl`` at parameters ``t``."""
     s = 1.0 - t
-    return np.stack([3.0 * s * s, 6.0 * s * t, 3.0 * t * t], axis=1) @ (ctrl[1:] - ctrl[:-1])
+    # Columns written in place, as in `bezier_basis`.
+    basis = np.empty((len(t), 3))
+    np.multiply(3.0 * s, s, out=basis[:, 0])
+    np.multiply(6.0 * s, t, out=basis[:, 1])
+    np.multiply(3.0 * t, t, out=basis[:, 2])
+    return basis @ (ctrl[1:] - ctrl[:-1])
 
 
 def _refine_joint(ctrl, p, t, iterations):
@@ -260,19 +334,21 @@ def _refine_joint(ctrl, p, t, iterations):
     the joint problem has 8 + N unknowns whose normal equations reduce to an 8x8 system. The
     x and y control coordinates are kept apart (unknowns ``[c_x (4), c_y (4)]``): their blocks
     of the normal matrix are both ``B^T B``, and only the parameters couple them.
+
+    The points are a few dozen: the cost is numpy's per-call overhead, so each step computes
+    what it needs once (the accepted trial's basis and residuals start the next iteration).
     """
+    from scipy.linalg import lapack  # gesv, as np.linalg.solve calls it, without its ~6 us of Python per solve
+
     lam = 1e-3
-
-    def cost(c, tt):
-        return float(((bezier_basis(tt) @ c - p) ** 2).sum())
-
-    f = cost(ctrl, t)
+    B = bezier_basis(t)  # (N, 4)
+    r = B @ ctrl - p  # (N, 2)
+    f = float((r * r).sum())
     A = np.zeros((8, 8))
+    A_diag = A.reshape(-1)[::9]  # a view of A's diagonal
     Cm = np.empty((8, len(p)))
     g_c = np.empty(8)
     for _ in range(iterations):
-        B = bezier_basis(t)  # (N, 4)
-        r = B @ ctrl - p  # (N, 2)
         d = _derivative(ctrl, t)  # (N, 2): d r_i / d t_i
         BtB = B.T @ B
         A[:4, :4] = BtB
@@ -284,24 +360,26 @@ def _refine_joint(ctrl, p, t, iterations):
         g_c[:4] = B.T @ r[:, 0]
         g_c[4:] = B.T @ r[:, 1]
         g_t = d[:, 0] * r[:, 0] + d[:, 1] * r[:, 1]
-        diag_a = A.diagonal().copy()
+        diag_a = A_diag.copy()
         for _ in range(8):
             Dl = D * (1 + lam) + 1e-12
             Dl[0] = Dl[-1] = 1e30  # the ends keep t = 0 and 1: the curve starts and ends at them
             S = A - (Cm / Dl) @ Cm.T
-            S.flat[::9] += lam * diag_a
+            S.reshape(-1)[::9] += lam * diag_a
             rhs = Cm @ (g_t / Dl) - g_c
-            try:
-                dc = np.linalg.solve(S, rhs)
-            except np.linalg.LinAlgError:
+            *_, dc, info = lapack.dgesv(S, rhs)
+            if info > 0:  # singular (np.linalg.solve's LinAlgError)
                 lam *= 10
                 continue
+            # A non-finite step (from a non-finite system) gives a non-finite cost: rejected below.
             dt = -(g_t + Cm.T @ dc) / Dl
             c_new = ctrl + dc.reshape(2, 4).T
-            t_new = np.clip(t + dt, 0.0, 1.0)
-            f_new = cost(c_new, t_new)
+            t_new = np.minimum(np.maximum(t + dt, 0.0), 1.0)
+            B_new = bezier_basis(t_new)
+            r_new = B_new @ c_new - p
+            f_new = float((r_new * r_new).sum())
             if f_new < f:
-                ctrl, t, f = c_new, t_new, f_new
+                ctrl, t, f, B, r = c_new, t_new, f_new, B_new, r_new
                 lam = max(lam / 10, 1e-9)
                 break
             lam *= 10
@@ -595,7 +673,8 @@ def ransac(data, model_class, *, min_samples: int, residual_threshold: float, ma
             res_all, ok_all = (model.residuals(pts)[None], np.array([True])) if model else (np.full((1, n), np.inf), np.array([False]))
         inl_all = res_all < residual_threshold
         counts = np.where(ok_all, inl_all.sum(axis=1), -1)
-        errs = np.where(ok_all, (np.minimum(np.nan_to_num(res_all, nan=np.inf), residual_threshold) ** 2).sum(axis=1), np.inf)
+        # Truncated squared errors; np.fmin takes NaN residuals to the threshold (as infinite).
+        errs = np.where(ok_all, (np.fmin(res_all, residual_threshold) ** 2).sum(axis=1), np.inf)
         # The trials in order until the first that reaches the stop share (it stops the search):
         # the best of them by inlier count, then by truncated squared error, then by order.
         reach = np.flatnonzero(ok_all & (counts / n >= stop_inlier_fraction))

@@ -269,7 +269,10 @@ class Container:
         ((2, 8, 3), 0.052)
         """
         u = as_direction("up", up)
-        hs = np.asarray(heights, dtype=np.float64).reshape(-1)
+        return self._wall_points(np.asarray(heights, dtype=np.float64).reshape(-1), u, n)
+
+    def _wall_points(self, hs, u, n: int = 96):
+        """`wall_points` at ``(J,)`` float64 heights ``hs`` for a unit ``(3,)`` array ``u`` (not checked)."""
         offsets = self._inner_bottom(u) + hs
         if hasattr(self.cavity, "_wall_points"):
             return self.cavity._wall_points(u, offsets, n)

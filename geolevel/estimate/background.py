@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .evidence import channel_sum
+from .evidence import channel_sum, median
 
 #: Delta E (CIELAB) below which two colours count as the same under sensor noise: the contrast
 #: the check asks of the liquid is taken as at least this.
@@ -123,12 +123,22 @@ def row_background(lab: np.ndarray, beside) -> np.ndarray | None:
     idx = _index(beside)
     if idx is None:
         return None
-    vals = np.sort(np.where(idx.valid[..., None], lab[idx.rows[:, None], idx.cols], np.inf), axis=1)  # (R, m, 3), padding last
+    lab = np.asarray(lab)
+    h, w, C = lab.shape
+    # The samples gathered channel by channel, (C, R, m): sorted along their last, contiguous
+    # axis (sorting along the middle axis of an (R, m, C) array is several times slower).
+    pix = idx.rows[:, None] * w + idx.cols
+    vals = np.take(lab.reshape(-1), pix * C + np.arange(C)[:, None, None])
+    np.copyto(vals, np.inf, where=~idx.valid)  # padding last
+    vals.sort(axis=-1)
     n = idx.count
     r = np.arange(len(idx.rows))
-    med = 0.5 * (vals[r, (n - 1) // 2].astype(np.float64) + vals[r, n // 2])
-    every = np.arange(lab.shape[0])
-    return np.stack([np.interp(every, idx.rows, med[:, c]) for c in range(lab.shape[2])], axis=1)
+    med = 0.5 * (vals[:, r, (n - 1) // 2].astype(np.float64) + vals[:, r, n // 2])  # (C, R)
+    every = np.arange(h)
+    out = np.empty((h, C))
+    for c in range(C):
+        out[:, c] = np.interp(every, idx.rows, med[c])
+    return out
 
 
 def background_check(lab: np.ndarray, beside, usable: np.ndarray, envelope: np.ndarray) -> BackgroundCheck | None:
@@ -164,16 +174,18 @@ def background_check(lab: np.ndarray, beside, usable: np.ndarray, envelope: np.n
     bg = row_background(lab, beside)
     if bg is None:
         return None
-    cols = np.isfinite(envelope)
-    rows = np.arange(lab.shape[0], dtype=np.float64)[:, None]
-    top = np.where(cols, envelope, np.nan)[None, :]
-    with np.errstate(invalid="ignore"):
-        liquid = usable & cols[None, :] & (rows >= top)
-        air = usable & cols[None, :] & (rows < top)
-    if liquid.sum() < MIN_PART_PIXELS or air.sum() < MIN_PART_PIXELS:
+    env = np.asarray(envelope)
+    w = np.shape(lab)[1]
+    # The container's pixels in the columns the level covers, as flat indices: Delta E is
+    # needed at those alone. Below the envelope (row >= its top) they are liquid, above air.
+    pix = np.flatnonzero(usable & np.isfinite(env)[None, :])
+    rows = pix // w
+    liquid = rows >= env[pix - rows * w]
+    n_liquid = int(np.count_nonzero(liquid))
+    if n_liquid < MIN_PART_PIXELS or len(pix) - n_liquid < MIN_PART_PIXELS:
         return None
-    d = _delta_e(lab, bg)
-    d_liq, d_air = float(np.median(d[liquid])), float(np.median(d[air]))
+    d = _delta_e(lab, bg, pix, rows)
+    d_liq, d_air = float(median(d[liquid])), float(median(d[~liquid]))
     agree = float(np.clip((d_liq - d_air) / max(d_liq, DELTA_E_FLOOR), 0.0, 1.0))
     return BackgroundCheck(d_liq, d_air, agree)
 
@@ -197,17 +209,23 @@ def inside_delta_e(lab: np.ndarray, beside, usable: np.ndarray) -> float | None:
     bg = row_background(lab, beside)
     if bg is None:
         return None
-    return float(np.median(_delta_e(lab, bg)[usable]))
+    return float(median(_delta_e(lab, bg, np.flatnonzero(usable))))
 
 
-def _delta_e(lab, bg):
-    """``(h, w)`` Delta E of each pixel of ``lab`` to its row's background ``bg`` ``(h, 3)``."""
-    import cv2
-
+def _delta_e(lab, bg, pix, rows=None):
+    """``(K,)`` float32 Delta E to its row's background ``bg`` ``(h, C)`` of each pixel of ``lab``
+    at the flat indices ``pix`` ``(K,)`` into its ``(h, w)`` grid (``rows``: their rows, if known).
+    """
     lab = np.asarray(lab, dtype=np.float32)
-    # Row-wise differences by OpenCV: numpy broadcasts over a trailing axis of 3 slowly.
-    diff = cv2.subtract(lab, cv2.repeat(bg.astype(np.float32)[:, None, :], 1, lab.shape[1]))
-    return np.sqrt(channel_sum(diff * diff))
+    w, C = lab.shape[1], lab.shape[2]
+    if rows is None:
+        rows = pix // w
+    # The pixels and their rows' background gathered as (K, C) rows (np.take is several times
+    # faster than fancy indexing here), the channels summed as before by `channel_sum`.
+    diff = np.take(lab.reshape(-1, C), pix, axis=0)
+    diff -= np.take(bg.astype(np.float32), rows, axis=0)
+    diff *= diff
+    return np.sqrt(channel_sum(diff.reshape(-1, 1, C)).reshape(-1))
 
 
 def no_line_hint(delta_e: float | None) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import ShapeError
 from ..validate import unit_float
 
 #: Lightness z-score above which a pixel is a specular highlight and is clipped.
@@ -71,6 +72,11 @@ class Evidence:
 
     def masked(self, keep: np.ndarray) -> Evidence:
         """The same evidence with the tensor weighted by ``keep`` ``(h, w)`` (0 drops a pixel's edges)."""
+        if keep.dtype == self.tensor.dtype == np.float32 and keep.shape == self.tensor.shape[:2]:
+            import cv2
+
+            # By OpenCV on a 3-channel keep: numpy broadcasts a trailing axis of 3 slowly.
+            return replace(self, tensor=cv2.multiply(self.tensor, cv2.merge([keep, keep, keep])))
         return replace(self, tensor=self.tensor * keep[..., None])
 
 
@@ -104,19 +110,53 @@ def to_lab(crop_rgb: np.ndarray) -> np.ndarray:
 def _normalise(lab: np.ndarray, mask: np.ndarray) -> np.ndarray:
     import cv2
 
+    h, w = lab.shape[:2]
+    if mask.shape != (h, w):
+        raise ShapeError(f"`mask` must be the crop's ({h}, {w}), got {mask.shape}")
     # Robust statistics on every STATS_STRIDE-th pixel: the same to well under 1 % of the MAD.
-    sub = lab[::STATS_STRIDE, ::STATS_STRIDE]
-    msub = mask[::STATS_STRIDE, ::STATS_STRIDE]
-    sel = sub[msub] if np.count_nonzero(msub) >= 16 else lab.reshape(-1, 3)
-    sel = np.ascontiguousarray(sel.T)  # channel rows: medians along contiguous memory
-    med = np.median(sel, axis=1)
-    mad = np.median(np.abs(sel - med[:, None]), axis=1) * 1.4826
+    iy, ix = np.nonzero(mask[::STATS_STRIDE, ::STATS_STRIDE])
+    if len(iy) >= 16:
+        # Gathered by flat index as channel rows (3, K), for medians along contiguous memory:
+        # a boolean index into a strided 3-channel view is several times slower.
+        pix = (iy * w + ix) * STATS_STRIDE
+        sel = np.take(lab.reshape(-1), pix * 3 + np.arange(3)[:, None])
+    else:
+        sel = np.ascontiguousarray(lab.reshape(-1, 3).T)
+    med = median(sel)
+    mad = median(np.abs(sel - med[:, None])) * 1.4826
     # Floors: a flat channel (no tint: a and b of clear water) must not be blown up to noise.
     scale = np.maximum(mad, np.array([2.0, 1.5, 1.5]))
     # z = (lab - med) / scale per channel, as one affine colour transform.
     z = cv2.transform(lab, np.hstack([np.diag(1.0 / scale), (-med / scale)[:, None]]))
     np.minimum(z[..., 0], HIGHLIGHT_Z, out=z[..., 0])
     return z
+
+
+def median(a: np.ndarray):
+    """``np.median(a, axis=-1)`` of a 1-D or 2-D array, the same to the bit, about twice as fast.
+
+    `np.median` partitions at a third place, the end, to find NaN; this partitions at the middle
+    only and looks for NaN apart. The middle values are the same, and np.mean of them, as
+    `np.median` takes it, rounds alike.
+
+    Examples
+    --------
+    >>> x = np.array([[3.0, 1.0, 2.0, 10.0], [5.0, np.nan, 1.0, 0.0]], np.float32)
+    >>> median(x).tolist(), median(x[0, :3]).item()
+    ([2.5, nan], 2.0)
+    """
+    n = a.shape[-1]
+    if n == 0:
+        return np.median(a, axis=-1)  # its warning and NaN
+    h = n // 2
+    part = np.partition(a, [h - 1, h] if n % 2 == 0 else [h], axis=-1)
+    out = np.mean(part[..., h - 1:h + 1] if n % 2 == 0 else part[..., h:h + 1], axis=-1)
+    if np.issubdtype(a.dtype, np.inexact):
+        nan = np.isnan(a).any(axis=-1)
+        if np.ndim(out) == 0:
+            return out.dtype.type(np.nan) if nan else out
+        out[nan] = np.nan
+    return out
 
 
 def plain(crop_rgb: np.ndarray) -> np.ndarray:
@@ -167,12 +207,16 @@ def sample(img: np.ndarray, xy_crop: np.ndarray) -> np.ndarray:
     n = len(flat)
     if n == 0:
         return np.zeros(shape + img.shape[2:], dtype=img.dtype)
-    # OpenCV's remap takes maps narrower than 32767: the points go in rows of SAMPLE_ROW.
+    # OpenCV's remap takes maps narrower than 32767: the points go in rows of SAMPLE_ROW (the
+    # last one padded far outside), as one 2-channel map (x and y planes would be copied).
     rows = -(-n // SAMPLE_ROW)
-    m = np.full((rows * SAMPLE_ROW if rows > 1 else n, 2), -10.0, dtype=np.float32)
-    m[:n] = flat
-    m = m.reshape(rows, -1, 2)
-    out = cv2.remap(img, m[..., 0], m[..., 1], interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if rows == 1:
+        m = flat.astype(np.float32, copy=False).reshape(1, n, 2)
+    else:
+        m = np.full((rows * SAMPLE_ROW, 2), -10.0, dtype=np.float32)
+        m[:n] = flat
+        m = m.reshape(rows, SAMPLE_ROW, 2)
+    out = cv2.remap(img, m, None, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return out.reshape((-1,) + img.shape[2:])[:n].reshape(shape + img.shape[2:])
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from ..camera import project_points
 from ..physics import meniscus_rise, wall_ior
 from ..tolerances import NORM_EPS
+from ..validate import as_direction
 from .evidence import Evidence, oriented_response, sample
 from .options import EstimatorOptions
 
@@ -52,9 +53,10 @@ def project_curves(camera, camera_from_container, container, heights, up_in_cont
     """Contact curves of the flat levels ``heights`` (m), as seen in the image."""
     T = camera_from_container
     lift = seen_offset(container, options)
-    top = container.max_height(up_in_container)
+    u = as_direction("up_in_container", up_in_container)  # checked once for the container's queries
+    top = container._max_height(u)
     hs = np.minimum(np.asarray(heights, dtype=np.float64) + lift, top)
-    P, N = container.wall_points(hs, up_in_container, options.generators)
+    P, N = container._wall_points(hs.reshape(-1), u, options.generators)
     # Vector algebra on (J, n) planes of components: numpy broadcasts a (3,) or (J, n, 1)
     # operand against (J, n, 3) ones three elements at a time, many times slower.
     C = -T[:3, :3].T @ T[:3, 3]  # camera centre in the container frame
@@ -182,9 +184,21 @@ def score_curves(ev: Evidence, curves: CurveSet | ScorePlan, visible_fn=None, op
     plan = curves if isinstance(curves, ScorePlan) else plan_scores(ev.origin, curves, visible_fn, opt, back_ok)
     edge = oriented_response(ev, plan.edge_xy, plan.normals)
     # Appearance change: mean colour of a band on each side (contrast_px to 3 contrast_px away).
-    bands = sample(ev.channels, plan.band_xy).astype(np.float64)
-    diff = bands[0] + bands[1] + bands[2] - bands[3] - bands[4] - bands[5]
-    contrast = np.sqrt((diff * diff).sum(axis=-1)) / 3.0
+    bands = sample(ev.channels, plan.band_xy)
+    # (above - below) in float64, summed in this order, in place (fresh temporaries cost more
+    # than the arithmetic); its squared norm over the channels summed plane by plane, in order,
+    # as numpy sums a short trailing axis (whose reduction is slow).
+    diff = bands[0].astype(np.float64)
+    diff += bands[1]
+    diff += bands[2]
+    diff -= bands[3]
+    diff -= bands[4]
+    diff -= bands[5]
+    diff *= diff
+    norm2 = diff[..., 0].copy()
+    for k in range(1, diff.shape[-1]):
+        norm2 += diff[..., k]
+    contrast = np.sqrt(norm2) / 3.0
     weight = plan.weight
     if opt.both_halves:
         # A level is a closed curve: where its back half is seen, it must show there too. An
@@ -315,19 +329,42 @@ def region_split_scores(ev: Evidence, index: SplitIndex) -> np.ndarray:
     J = index.hypotheses
     if len(index.order) < 20:
         return np.zeros(J)
-    ch = ev.channels.reshape(-1, ev.channels.shape[-1])
-    # Sums over each hypothesis' liquid: prefix sums of the pixels in level order.
-    csum = np.cumsum(np.take(ch, index.order, axis=0), axis=0, dtype=np.float64)
+    # Sums over each hypothesis' liquid: running sums of the pixels in level order.
+    px = np.take(ev.channels.reshape(-1, ev.channels.shape[-1]), index.order, axis=0)
+    at = np.append(np.maximum(index.liquid_count - 1, 0), len(index.order) - 1)
+    sums = _running_sums_at(px, at)  # (C, J + 1)
     n_l = index.liquid_count.astype(np.float64)
-    s_l = np.where(index.liquid_count[:, None] > 0, csum[np.maximum(index.liquid_count - 1, 0)], 0.0)
+    s_l = np.where(index.liquid_count > 0, sums[:, :-1], 0.0)  # (C, J)
     n = float(len(index.order))
-    total = csum[-1]
+    total = sums[:, -1:]
     n_a = n - n_l
     ok = (n_l > 0) & (n_a > 0)
     out = np.zeros(J)
-    mean_l = s_l[ok] / n_l[ok, None]
-    mean_a = (total - s_l[ok]) / n_a[ok, None]
-    out[ok] = (n_l[ok] * n_a[ok] / (n * n)) * ((mean_l - mean_a) ** 2).sum(axis=1)
+    mean_l = s_l[:, ok] / n_l[ok]
+    mean_a = (total - s_l[:, ok]) / n_a[ok]
+    gap = mean_l - mean_a
+    gap *= gap
+    # Over the channels in order, as numpy sums a short trailing axis.
+    out[ok] = (n_l[ok] * n_a[ok] / (n * n)) * gap.sum(axis=0)
+    return out
+
+
+def _running_sums_at(values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``(C, K)`` float64 running sums of the columns of ``values`` ``(P, C)`` at rows ``at`` ``(K,)``.
+
+    ``np.cumsum(values, axis=0, dtype=np.float64)[at].T`` to the bit. A running sum is a chain
+    of dependent additions, each waiting for the one before: two columns go as the real and
+    imaginary parts of one complex running sum, whose additions are the same, two at a time.
+    """
+    P, C = values.shape
+    out = np.empty((C, len(at)))
+    for c in range(0, C - 1, 2):
+        z = np.empty(P, np.complex128)
+        z.view(np.float64).reshape(P, 2)[...] = values[:, c:c + 2]  # (real, imaginary) parts
+        z = np.cumsum(z, out=z)[at]
+        out[c], out[c + 1] = z.real, z.imag
+    if C % 2:
+        out[-1] = np.cumsum(values[:, -1], dtype=np.float64)[at]
     return out
 
 
@@ -340,18 +377,19 @@ def outside_response(ev: Evidence, curves: CurveSet, reach_px=(6.0, 20.0), sampl
     """
     xy = curves.xy
     J = xy.shape[0]
-    ok = np.all(np.isfinite(xy), axis=-1) & curves.front
-    has = ok.sum(axis=1) >= 2
-    x = np.where(ok, xy[..., 0], np.nan)
-    safe = np.where(has[:, None], x, 0.0)
+    ok = _finite_xy(xy) & curves.front
+    has = np.count_nonzero(ok, axis=1) >= 2
+    # The leftmost and rightmost seen front points (the first of equals; point 0 where there
+    # are fewer than two): np.nanargmin / nanargmax, the other points put at +inf / -inf.
+    ok &= has[:, None]
     rows = np.arange(J)
-    left = xy[rows, np.nanargmin(np.where(has[:, None], safe, 0.0), axis=1)]
-    right = xy[rows, np.nanargmax(np.where(has[:, None], safe, 0.0), axis=1)]
+    left = xy[rows, np.argmin(np.where(ok, xy[..., 0], np.inf), axis=1)]
+    right = xy[rows, np.argmax(np.where(ok, xy[..., 0], -np.inf), axis=1)]
     d = right - left
-    L = np.linalg.norm(d, axis=1)
-    good = has & (L >= 1.0) & np.all(np.isfinite(d), axis=1)
+    L = np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm(d, axis=1)
+    good = has & (L >= 1.0) & _finite_xy(d)
     d = np.where(good[:, None], d / np.maximum(L, NORM_EPS)[:, None], [1.0, 0.0])
-    nrm = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    nrm = _stack_xy(-d[:, 1], d[:, 0])
     t = np.linspace(reach_px[0], reach_px[1], samples)
     pts = np.concatenate([left[:, None, :] - t[None, :, None] * d[:, None, :],
                           right[:, None, :] + t[None, :, None] * d[:, None, :]], axis=1) - ev.origin  # (J, 2S, 2)
