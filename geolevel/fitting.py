@@ -264,6 +264,25 @@ def _svd(a: np.ndarray):
     return u, s, vt
 
 
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for a small float64 system, without numpy's ~5 us of Python per call.
+
+    LAPACK's gesv, as numpy calls it; the LM loops here solve 5x5 and 8x8 systems thousands of
+    times. Raises `numpy.linalg.LinAlgError` on a singular ``a``, as numpy does.
+
+    Examples
+    --------
+    >>> solve(np.diag([2.0, 4.0]), np.array([1.0, 1.0])).tolist()
+    [0.5, 0.25]
+    """
+    from scipy.linalg import lapack
+
+    *_, x, info = lapack.dgesv(a, b)
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return x
+
+
 def _lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.linalg.lstsq(a, b, rcond=None)[0]`` for float64 ``a`` ``(M, N)``, ``b`` ``(M, K)``.
 
@@ -338,8 +357,6 @@ def _refine_joint(ctrl, p, t, iterations):
     The points are a few dozen: the cost is numpy's per-call overhead, so each step computes
     what it needs once (the accepted trial's basis and residuals start the next iteration).
     """
-    from scipy.linalg import lapack  # gesv, as np.linalg.solve calls it, without its ~6 us of Python per solve
-
     lam = 1e-3
     B = bezier_basis(t)  # (N, 4)
     r = B @ ctrl - p  # (N, 2)
@@ -367,8 +384,9 @@ def _refine_joint(ctrl, p, t, iterations):
             S = A - (Cm / Dl) @ Cm.T
             S.reshape(-1)[::9] += lam * diag_a
             rhs = Cm @ (g_t / Dl) - g_c
-            *_, dc, info = lapack.dgesv(S, rhs)
-            if info > 0:  # singular (np.linalg.solve's LinAlgError)
+            try:
+                dc = solve(S, rhs)
+            except np.linalg.LinAlgError:
                 lam *= 10
                 continue
             # A non-finite step (from a non-finite system) gives a non-finite cost: rejected below.

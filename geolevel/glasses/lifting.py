@@ -62,6 +62,7 @@ import numpy as np
 from ..camera import Camera, project_points, unproject_normalized
 from ..container import frustum
 from ..errors import DTypeError, GeometryError, InputError
+from ..fitting import solve
 from ..physics import MENISCUS_RISE_M
 from ..pose.initial import plane_frame
 from ..pose.plane import Plane
@@ -463,8 +464,6 @@ def _parameters(hc, f, Rp, tp, kp_n, kw, rim, base, side, prior, sample_w):
 
 def _solve_lm(fun, v0, opt, lower, upper):
     """IRLS Levenberg-Marquardt on the pseudo-Huber cost of ``fun(v) = [J | r]``; returns v, r, J, weights, iterations, status."""
-    from scipy.linalg import lapack  # LAPACK's gesv, as numpy.linalg.solve, without its ~5 us of Python per 5 x 5 solve
-
     delta = opt.robust_scale_px
     v = v0.copy()
     lam = 1e-3
@@ -487,9 +486,7 @@ def _solve_lm(fun, v0, opt, lower, upper):
         D = A * eye + tiny  # diag(A) + 1e-12 I
         improved = False
         for _ in range(10):
-            _, _, step, info = lapack.dgesv(A + lam * D, g)
-            if info:
-                raise np.linalg.LinAlgError("Singular matrix")
+            step = solve(A + lam * D, g)
             vn = np.minimum(np.maximum(v - step, lower), upper)
             RJn = fun(vn)
             cn, Sn = robust(RJn)
