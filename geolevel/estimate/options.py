@@ -65,7 +65,9 @@ class EstimatorOptions:
         Curve points closer than this to the container's outline are ignored: there the wall is
         seen at grazing angles and its own edges dominate (4).
     min_points : int
-        Fewest visible curve points for an estimate (10).
+        Fewest visible curve points (of ``generators``) for an estimate (6). A thin or distant
+        container shows few: a 15 mL tube 40 px wide keeps 7 or 8 of its 32 front points clear
+        of the silhouette margin. Few points also lower the confidence (its coverage factor).
     region_weight : float
         In [0, 1]: how much the region split (liquid below vs air above, by colour) weighs on the
         edge score; 0 switches it off (0.85).
@@ -111,7 +113,7 @@ class EstimatorOptions:
     contrast_weight: float = 0.5
     contrast_px: float = 3.0
     silhouette_margin_px: float = 4.0
-    min_points: int = 10
+    min_points: int = 6
     region_weight: float = 0.85
     region_power: float = 1.0
     continuation_weight: float = 0.5

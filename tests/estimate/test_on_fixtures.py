@@ -42,6 +42,14 @@ def test_confident_estimates_are_right(run):
     assert m["confident_max_err_mm"] < 5.0
 
 
+def test_a_level_seen_on_few_points_is_read(run):
+    # A lying T25 seen past its narrow end: at its level only 10 of the 32 front points are
+    # clear of the silhouette margin (11 at most, at any level); such a level is still read.
+    (r,) = [x for x in run.instances if (x["scene"], x["im_id"], x["gt_idx"]) == ("000002", 2, 0)]
+    assert r["gt"]["container"] == "t25-flask" and r["status"] == "ok"
+    assert abs(r["liquid_h_mm"] - r["gt"]["liquid_h_mm"]) < 1.0
+
+
 def test_contact_line_scores(run):
     cl = run.metrics["cl"]
     assert cl["f1_50"] > 0.65 and cl["mf1"] > 0.6
