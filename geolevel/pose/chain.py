@@ -5,13 +5,23 @@ depth image, each container's box (from a detector, a marker or the user) as the
 guess of its position, and the model-based refinement of x, y and yaw on the table
 (`geolevel.pose.refine`). Each container gets a `PoseRefinement`, ``ok`` or with the reason.
 
-The refinement models containers standing or lying on the table. A round container leaning
-on something (tilted by some degrees) can still fit the standing model well enough to pass,
-with its pose 10-30 mm off and so a wrong level. The chain therefore also fits each round
-standing container tilted (`RefineOptions.tilt_probe_deg`); when that fit is clearly better
-supported, the container's status is ``"tilted"`` (no pose, with both supports in the reason)
-rather than a pose that is silently wrong. A tilt toward or away from the camera is not caught:
-foreshortened, it looks like a standing container some millimetres farther or nearer.
+The refinement fits x, y and yaw of a container standing or lying on the table. A round
+container leaning on something (tilted by some degrees) can still fit the standing model well
+enough to pass, with its pose 10-30 mm off and so a wrong level. The chain therefore also fits
+each round standing container tilted (`RefineOptions.tilt_probe_deg`) from 12 directions, also
+when its standing fit is too weakly supported to count. When the tilted fit is clearly better
+supported, the tilt is searched in its direction in `TILT_STEP_DEG` steps (up to
+`RefineOptions.max_tilt_deg`) and the best supported tilted pose is the result (its tilt is
+`PoseRefinement.tilt`); a coarse one: on rendered scenes the tilt comes within about 2-3
+degrees and the position within 0.2-3 mm (one of 11 newly posed containers on four rendered
+sets was 19 mm off). It is refused instead, with the reason, when
+
+- two directions more than the probe's tilt apart fit about equally well (``"ambiguous"``);
+- neither tilt one step beside the best fits (``"tilted"``): a real tilt fits its neighbours;
+- it leans along the line of sight, within `ALONG_SIGHT_DEG` (``"tilted"``): foreshortened, a
+  tilt toward or away from the camera looks like a standing container a little nearer or
+  farther, which is how the upright containers that fitted "tilted" on rendered scenes leaned;
+- the search is off, ``max_tilt_deg=0`` (``"tilted"``).
 
 Likewise a box (a T-flask) fitted from several yaw starts: when a distinct pose (one whose
 outline overlaps the best one's by less than `SAME_OUTLINE_IOU`: another place or another turn
@@ -46,9 +56,9 @@ import numpy as np
 from ..errors import InputError
 from ..transforms import rotation_about
 from .initial import pose_from_box
-from .refine import PoseRefinement, RefineOptions, refine_poses, search_evidence
+from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, refine_pose, refine_poses, search_evidence
 
-#: Status of a container whose outline fits a tilted container clearly better than a standing one.
+#: Status of a container that fits clearly better tilted but whose tilt is not fitted (see the module docstring).
 TILTED = "tilted"
 #: Status of a box whose outline two distinct poses fit about equally well.
 AMBIGUOUS = "ambiguous"
@@ -76,8 +86,9 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     -------
     list of PoseRefinement
         In the order of ``containers``; "no_start" when a box's foot is above the horizon,
-        `TILTED` when a round standing container fits better tilted, `AMBIGUOUS` when two
-        distinct poses of a box fit about equally well (see the module docstring).
+        a tilted pose when a round standing container fits clearly better tilted (`TILTED`, no
+        pose, when that tilt cannot be fitted), `AMBIGUOUS` when two distinct poses of a box or
+        two tilt directions fit about equally well (see the module docstring).
     """
     containers = list(containers)
     boxes = list(boxes)
@@ -119,9 +130,15 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     for i, (k, fit) in enumerate(zip(todo, best)):
         out[k] = _ambiguity_check(camera, containers[k], fit, every[i], opt) if n_turns > 1 else fit
     if opt.tilt_probe_deg > 0:
+        # The tilted fits, like the standing ones, do not use what nearer containers hide.
+        placed = {k: (out[k].camera_from_container if out[k].ok else starts[k][0].camera_from_container) for k in todo}
+        dist = {k: float(np.linalg.norm(T[:3, 3])) for k, T in placed.items()}
         for k in todo:
-            if isinstance(rests[k], str) and rests[k] == "standing" and _round_upright(containers[k], starts[k][0]) and out[k].ok:
-                out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt)
+            # A standing fit that is poorly supported (weak evidence) may be a tilted container too.
+            if (isinstance(rests[k], str) and rests[k] == "standing" and _round_upright(containers[k], starts[k][0])
+                    and (out[k].ok or out[k].status == WEAK_EVIDENCE)):
+                nearer = [_outline(camera, containers[j], placed[j]) for j in todo if j != k and dist[j] < dist[k]]
+                out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt, [o for o in nearer if o is not None])
     return out
 
 
@@ -169,26 +186,105 @@ def _outline_iou(camera, container, camera_from_a, camera_from_b) -> float:
 #: Tilt directions of the probe (rad about the normal): 30 degrees apart, within the
 #: refinement's +-15 degree yaw search of any direction; a tilt is not the same turned by 180.
 TILT_STARTS = tuple(np.radians(np.arange(0.0, 360.0, 30.0)))
+#: Step (degrees) of the tilt search: a coarse pass every two steps from one step up, then the
+#: steps beside the best.
+TILT_STEP_DEG = 2.0
+#: A tilt whose direction on the table is within this (degrees) of the line of sight is not
+#: fitted: foreshortened, it is not told from a standing container nearer or farther.
+ALONG_SIGHT_DEG = 10.0
 
 
-def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, opt: RefineOptions) -> PoseRefinement:
-    """``upright``, or a `TILTED` refusal when the same box fits a tilted container clearly better."""
-    tilt = rotation_about([1.0, 0.0, 0.0], np.radians(opt.tilt_probe_deg))
-    starts = [p for p in (pose_from_box(box, camera, plane, container, rest=tilt, yaw=t) for t in TILT_STARTS) if p is not None]
+def _outline(camera, container, camera_from_container):
+    """The container's image outline (`silhouette_polygon`), or None when part of it is behind the camera."""
+    from ..projection import silhouette_polygon
+    from ..tolerances import MIN_DEPTH_M
+    from .refine import model_depths
+
+    if not np.all(model_depths(container, camera_from_container) > MIN_DEPTH_M):
+        return None
+    return silhouette_polygon(camera, camera_from_container, container, segments=32)
+
+
+def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, opt: RefineOptions, occluders=()) -> PoseRefinement:
+    """``upright``, or the container fitted tilted when a tilted outline is clearly better supported.
+
+    The probe fits the container tilted by ``tilt_probe_deg`` from `TILT_STARTS`; when its best
+    fit beats ``upright`` by ``support_margin``, the tilt is searched (`TILT_STEP_DEG`, up to
+    ``max_tilt_deg``) in the probe's direction, each tilt's (x, y, yaw) refined, and the best
+    supported ok fit is the pose; the refusals are the module docstring's.
+    """
+    def starts_at(deg, yaws):
+        rest = rotation_about([1.0, 0.0, 0.0], np.radians(deg))
+        return [p for p in (pose_from_box(box, camera, plane, container, rest=rest, yaw=t) for t in yaws) if p is not None]
+
+    def fitted(starts, evidence):
+        # One by one: in one call they would hide each other.
+        fits = (refine_pose(None, camera, container, plane, s, opt, evidence=evidence, occluders=occluders) if evidence is not None
+                else refine_pose(image, camera, container, plane, s, opt, occluders=occluders) for s in starts)
+        return [f for f in fits if f.ok]
+
+    def best_of(starts, evidence):
+        return max(fitted(starts, evidence), key=lambda f: f.support, default=None)
+
+    starts = starts_at(opt.tilt_probe_deg, TILT_STARTS)
     if not starts:
         return upright
-    evidence = search_evidence(image, camera, [container] * len(starts), plane, starts, opt)
-    best = None
-    for s in starts:  # one by one: in one call they would hide each other
-        [fit] = refine_poses(image, camera, [container], plane, [s], opt, evidence=evidence)
-        if fit.ok and (best is None or fit.support > best.support):
-            best = fit
-    if best is None or best.support <= upright.support + opt.support_margin:
+    probes = fitted(starts, search_evidence(image, camera, [container] * len(starts), plane, starts, opt))
+    probe = max(probes, key=lambda f: f.support, default=None)
+    if probe is None or probe.support <= upright.support + opt.support_margin:
         return upright
-    return PoseRefinement(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
-                                  f"standing one (support {best.support:+.0%} vs {upright.support:+.0%}): poses are refined for "
-                                  "standing and lying containers only; give a tilted one its pose from a marker or a pose file",
-                          support=upright.support, inlier_fraction=upright.inlier_fraction)
+    # Tilted another way (toward the camera or away, to either side) and nearly as well supported:
+    # the image does not tell which way it leans. Outlines are no test here: leaning toward the
+    # camera and away from it give about the same one.
+    for other in probes:
+        apart = pose_errors(other.camera_from_container, probe.camera_from_container, container)[1]
+        if apart > np.radians(opt.tilt_probe_deg) and other.support > probe.support - opt.support_margin:
+            return PoseRefinement(AMBIGUOUS, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than "
+                                             f"a standing one, but tilted two ways {np.degrees(apart):.0f} degrees apart about equally "
+                                             f"well (support {probe.support:+.0%} and {other.support:+.0%}): the image does not tell "
+                                             "which way it leans", support=upright.support, inlier_fraction=upright.inlier_fraction)
+    if opt.max_tilt_deg <= 0:
+        return PoseRefinement(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
+                                      f"standing one (support {probe.support:+.0%} vs {upright.support:+.0%}); the tilt search is "
+                                      "off (`max_tilt_deg` 0): give a tilted one its pose from a marker or a pose file",
+                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+    # The search keeps the probe's direction; each tilt starts from the box again (a tilt moves the foot).
+    fits = {float(opt.tilt_probe_deg): probe}
+
+    def at(deg):
+        if deg not in fits and TILT_STEP_DEG / 2 <= deg <= opt.max_tilt_deg:
+            ss = starts_at(deg, [probe.yaw])
+            fits[deg] = best_of(ss, search_evidence(image, camera, [container], plane, ss, opt)) if ss else None
+        return fits.get(deg)
+
+    for deg in np.arange(TILT_STEP_DEG, opt.max_tilt_deg + 1e-9, 2 * TILT_STEP_DEG):
+        at(float(deg))
+
+    def chosen():
+        return max(((d, f) for d, f in fits.items() if f is not None), key=lambda t: t[1].support)
+
+    deg = chosen()[0]
+    for d in (deg - TILT_STEP_DEG, deg + TILT_STEP_DEG):
+        at(float(d))
+    deg, best = chosen()
+    lead = (f"the outline fits a container tilted by about {deg:g} degrees better than a standing one (support "
+            f"{best.support:+.0%} vs {upright.support:+.0%}), but")
+    tail = "; give a tilted one its pose from a marker or a pose file"
+    # A real tilt fits its neighbours too: a tilt whose neighbours do not fit is one lucky outline.
+    if all(fits.get(d) is None for d in (deg - TILT_STEP_DEG, deg + TILT_STEP_DEG)):
+        return PoseRefinement(TILTED, f"{lead} the tilts {TILT_STEP_DEG:g} degrees beside it do not fit{tail}",
+                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+    # Leaning toward or away from the camera is foreshortened: it looks like standing a little
+    # nearer or farther, and the image does not tell the tilt from the distance.
+    n = plane.normal
+    axis, sight = best.camera_from_container[:3, 2], best.camera_from_container[:3, 3]
+    lean, ahead = axis - (axis @ n) * n, sight - (sight @ n) * n
+    off_sight = np.degrees(np.arccos(min(1.0, abs(lean @ ahead) / max(np.linalg.norm(lean) * np.linalg.norm(ahead), 1e-12))))
+    if off_sight < ALONG_SIGHT_DEG:
+        return PoseRefinement(TILTED, f"{lead} it leans along the line of sight ({off_sight:.0f} degrees off it), where a tilt "
+                                      f"looks like standing nearer or farther{tail}",
+                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+    return best
 
 
 #: Yaw starts (rad) for containers whose yaw matters: 30 degrees apart, so one is within the

@@ -156,11 +156,15 @@ class RefineOptions:
         container tilted by this much (degrees) from 12 starts around the normal (10); 0 skips it.
         The refinement models standing and lying containers: a tilted one fits them badly but can
         still pass, with its pose off by 10-30 mm.
+    max_tilt_deg : float
+        When the probe's tilted fit is clearly better supported than the standing one, the chain
+        searches the tilt (degrees) up to this (30) and returns the best supported tilted pose
+        (or a refusal, `geolevel.pose.chain`); 0: it refuses the container as "tilted" instead.
     support_margin : float
         How much more support (`PoseRefinement.support`) one fit must have than another to be
-        clearly better (0.1). The pose chain says "tilted" when the tilted fit beats the standing
-        one by this, and "ambiguous" when a distinct pose of a box (another yaw, another place)
-        comes within it of the best.
+        clearly better (0.1). The pose chain fits the tilt when the tilted fit beats the standing
+        one by this, and says "ambiguous" when a distinct pose of a box (another yaw, another
+        place), or a tilt in another direction, comes within it of the best.
     """
 
     search_radius: float = 0.025
@@ -189,6 +193,7 @@ class RefineOptions:
     max_position_std: float = 0.0005
     segments: int = 48
     tilt_probe_deg: float = 10.0
+    max_tilt_deg: float = 30.0
     support_margin: float = 0.1
 
     def __post_init__(self):
@@ -197,6 +202,8 @@ class RefineOptions:
             as_scalar(name, getattr(self, name), positive=True)
         if not 0.0 <= as_scalar("tilt_probe_deg", self.tilt_probe_deg, nonnegative=True) < 45.0:
             raise InputError(f"`tilt_probe_deg` must be in [0, 45), got {self.tilt_probe_deg}")
+        if not 0.0 <= as_scalar("max_tilt_deg", self.max_tilt_deg, nonnegative=True) < 60.0:
+            raise InputError(f"`max_tilt_deg` must be in [0, 60), got {self.max_tilt_deg}")
         for name in ("search_yaw", "canny_low", "loop_weight", "min_inlier_fraction", "min_support", "support_margin"):
             as_scalar(name, getattr(self, name), nonnegative=True)
         for name in ("grid_search", "colour"):
@@ -499,6 +506,18 @@ class PoseRefinement:
     def ok(self) -> bool:
         """True when there is a pose."""
         return self.status == OK
+
+    @property
+    def tilt(self) -> float:
+        """Angle (rad) of the container's axis from the plane normal at the pose; NaN without one.
+
+        0 for a standing container, pi/2 for a lying one; in between for one the pose chain
+        fitted tilted (`geolevel.pose.chain`).
+        """
+        if self.plane_pose is None:
+            return float("nan")
+        axis = self.plane_pose.plane_from_rest[:3, 2]  # the turn on the plane keeps the angle to its normal
+        return float(np.arccos(np.clip(axis[2], -1.0, 1.0)))
 
 
 class _Model:

@@ -74,17 +74,69 @@ def test_pose_errors_know_the_symmetries():
     assert pose_errors(flip, G, tray)[1] == pytest.approx(np.pi)          # an open box is not the same upside down
 
 
-def test_a_tilted_container_is_refused_not_posed_as_standing():
-    # Leaning 5 degrees sideways: the standing model still fits well enough to pass, 3 mm off;
-    # the tilt probe finds the tilted outline clearly better supported and says so.
+def test_a_tilted_container_is_posed_tilted_not_as_standing():
+    # Leaning 12 degrees sideways: the standing model is poorly supported (weak evidence); the
+    # tilt probe finds the tilted outline clearly better supported and the search fits the tilt.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(12.0)), yaw=1.0)
+    img, boxes = _draw([beaker], [truth])
+    [standing] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(tilt_probe_deg=0.0))
+    assert standing.status == "weak_evidence"
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
+    assert fit.ok, fit.reason
+    dt, ang = pose_errors(fit.camera_from_container, truth.camera_from_container, beaker)
+    assert dt < 1.5e-3 and np.degrees(ang) < 2.0
+    assert abs(np.degrees(fit.tilt) - 12.0) < 2.5
+
+
+@pytest.mark.parametrize("tilt_deg", [6.0, 8.0])
+def test_a_small_tilt_is_fitted_coarsely(tilt_deg):
+    # Along the view a tilt is foreshortened: tilt and its direction trade off, and the
+    # outline's support is about flat over a few degrees. The pose comes within some mm.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(tilt_deg)), yaw=1.0)
+    img, boxes = _draw([beaker], [truth])
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
+    assert fit.ok, fit.reason
+    dt, ang = pose_errors(fit.camera_from_container, truth.camera_from_container, beaker)
+    assert dt < 3.5e-3 and np.degrees(ang) < 9.0
+
+
+def test_tilt_of_a_standing_and_a_lying_pose():
+    c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    for rest, tilt in (("standing", 0.0), ("lying", np.pi / 2)):
+        p = pose_from_position([0.0, 0.5], TABLE, c, rest=rest)
+        assert _fit(p, 0.5).tilt == pytest.approx(tilt, abs=1e-9)
+
+
+def test_with_the_tilt_search_off_a_tilted_container_is_refused():
     beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
     truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(5.0)))
     img, boxes = _draw([beaker], [truth])
-    [standing] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(tilt_probe_deg=0.0))
-    assert standing.ok  # what the chain gave before the probe: a pose, silently off
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes, options=RefineOptions(max_tilt_deg=0.0))
+    assert fit.status == "tilted" and not fit.ok and fit.camera_from_container is None
+    assert "tilted by about 10 degrees" in fit.reason and "marker" in fit.reason and np.isnan(fit.tilt)
+
+
+def test_a_tilt_along_the_line_of_sight_is_refused():
+    # Leaning 12 degrees straight away from the camera: foreshortened, the outline is about that
+    # of a standing container a little farther, so the tilt is not fitted.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(12.0)), yaw=0.0)
+    img, boxes = _draw([beaker], [truth])
     [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
     assert fit.status == "tilted" and not fit.ok and fit.camera_from_container is None
-    assert "tilted by about 10 degrees" in fit.reason and "marker" in fit.reason
+    assert "line of sight" in fit.reason and "marker" in fit.reason
+
+
+def test_leaning_two_ways_about_equally_well_is_ambiguous():
+    # Seen from the side, leaning 8 degrees one way or the other along the view fit the same
+    # outline (foreshortened): which way the container leans is not in the image.
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    truth = pose_from_position([0.0, 0.5], TABLE, beaker, rest=rotation_about([1.0, 0.0, 0.0], np.radians(8.0)), yaw=4.0)
+    img, boxes = _draw([beaker], [truth])
+    [fit] = poses_from_boxes(img, CAM, [beaker], TABLE, boxes)
+    assert fit.status == "ambiguous" and not fit.ok and "which way it leans" in fit.reason
 
 
 def test_a_standing_container_passes_the_tilt_probe():

@@ -181,6 +181,8 @@ def test_options_are_validated():
         RefineOptions(grid_search=1)
     with pytest.raises(InputError, match="`tilt_probe_deg` must be in"):
         RefineOptions(tilt_probe_deg=60.0)
+    with pytest.raises(InputError, match="`max_tilt_deg` must be in"):
+        RefineOptions(max_tilt_deg=75.0)
     with pytest.raises((InputError, DTypeError), match="tilt_probe_deg"):
         RefineOptions(tilt_probe_deg="10")
     with pytest.raises(InputError, match="support_margin"):
