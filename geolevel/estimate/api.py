@@ -325,6 +325,9 @@ def read_level(image, prepared) -> LevelEstimate:
         chk = background_check(ev.lab, p.beside, reg.usable, env)
         if chk is not None:
             conf *= min(1.0, chk.agreement / opt.background_agreement)
+            if opt.liquid_delta_e > 0:
+                # What the level calls liquid looks like the background: perhaps no liquid at all.
+                conf *= min(1.0, chk.delta_e_liquid / opt.liquid_delta_e)
             diag.update(delta_e_liquid=chk.delta_e_liquid, delta_e_air=chk.delta_e_air, background_agreement=chk.agreement)
     line = _seen_line(final)
     bez, h_bez, agree = _bezier(camera, T, container, ev, line, up_in, hmax, opt)

@@ -85,6 +85,11 @@ class EstimatorOptions:
     background_agreement : float
         In (0, 1]: the background check's agreement at and above which the confidence is kept
         whole; below it the confidence shrinks in proportion (0.5).
+    liquid_delta_e : float
+        A liquid column changes how the background looks through it (tint, refraction): where
+        the part a level calls liquid differs from the background beside it by less than this
+        (CIE Delta E, median over its pixels), the confidence shrinks in proportion (8); an empty
+        container read at some edge looks like that. 0 switches it off.
     tophat_window : float
         Half width (m) of the running median subtracted from the score profile (4 mm): broad
         responses (texture seen through the liquid) are removed, sharp lines kept.
@@ -120,6 +125,7 @@ class EstimatorOptions:
     structure_px: float = 2.5
     background_px: int = 12
     background_agreement: float = 0.5
+    liquid_delta_e: float = 8.0
     tophat_window: float = 4e-3
     end_margin: float = 1.5e-3
     top_margin: float = 1.5e-3
@@ -136,6 +142,7 @@ class EstimatorOptions:
                 raise DTypeError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
         if not 0 < as_scalar("background_agreement", self.background_agreement) <= 1:
             raise InputError(f"`background_agreement` must be in (0, 1], got {self.background_agreement}")
+        as_scalar("liquid_delta_e", self.liquid_delta_e, nonnegative=True)
         as_int("background_px", self.background_px, minimum=0)
         if as_scalar("structure_px", self.structure_px, nonnegative=True) > MAX_STRUCTURE_PX:
             raise InputError(f"`structure_px` must be at most {MAX_STRUCTURE_PX:g} px (a band that wide hides the container), "

@@ -50,6 +50,14 @@ def test_a_level_seen_on_few_points_is_read(run):
     assert abs(r["liquid_h_mm"] - r["gt"]["liquid_h_mm"]) < 1.0
 
 
+def test_an_empty_container_read_at_an_edge_is_not_confident(run):
+    # An empty T75 at table height: a line is found, but what it calls liquid looks like the
+    # background beside the flask (a liquid column would tint or refract it).
+    (r,) = [x for x in run.instances if (x["scene"], x["im_id"], x["gt_idx"]) == ("000001", 1, 3)]
+    assert r["gt"]["container"] == "t75-flask" and r["gt"]["liquid_h_mm"] == 0.0
+    assert r["diagnostics"]["delta_e_liquid"] < 4.0 and r["confidence"] < 0.2
+
+
 def test_contact_line_scores(run):
     cl = run.metrics["cl"]
     assert cl["f1_50"] > 0.65 and cl["mf1"] > 0.6
