@@ -56,7 +56,7 @@ import numpy as np
 from ..errors import InputError
 from ..transforms import rotation_about
 from .initial import pose_from_box
-from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, refine_pose, refine_poses, search_evidence
+from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, outline_in_front, refine_pose, refine_poses, search_evidence
 
 #: Status of a container that fits clearly better tilted but whose tilt is not fitted (see the module docstring).
 TILTED = "tilted"
@@ -137,7 +137,7 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
             # A standing fit that is poorly supported (weak evidence) may be a tilted container too.
             if (isinstance(rests[k], str) and rests[k] == "standing" and _round_upright(containers[k], starts[k][0])
                     and (out[k].ok or out[k].status == WEAK_EVIDENCE)):
-                nearer = [_outline(camera, containers[j], placed[j]) for j in todo if j != k and dist[j] < dist[k]]
+                nearer = [outline_in_front(camera, containers[j], placed[j]) for j in todo if j != k and dist[j] < dist[k]]
                 out[k] = _tilt_check(image, camera, containers[k], plane, boxes[k], out[k], opt, [o for o in nearer if o is not None])
     return out
 
@@ -192,17 +192,6 @@ TILT_STEP_DEG = 2.0
 #: A tilt whose direction on the table is within this (degrees) of the line of sight is not
 #: fitted: foreshortened, it is not told from a standing container nearer or farther.
 ALONG_SIGHT_DEG = 10.0
-
-
-def _outline(camera, container, camera_from_container):
-    """The container's image outline (`silhouette_polygon`), or None when part of it is behind the camera."""
-    from ..projection import silhouette_polygon
-    from ..tolerances import MIN_DEPTH_M
-    from .refine import model_depths
-
-    if not np.all(model_depths(container, camera_from_container) > MIN_DEPTH_M):
-        return None
-    return silhouette_polygon(camera, camera_from_container, container, segments=32)
 
 
 def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, opt: RefineOptions, occluders=()) -> PoseRefinement:

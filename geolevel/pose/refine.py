@@ -1049,8 +1049,6 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
     >>> bool(abs(fits[1].yaw - 0.4) < np.radians(3.0))
     True
     """
-    from ..projection import silhouette_polygon
-
     cs = list(containers)
     ins = list(initials)
     if len(cs) != len(ins):
@@ -1070,10 +1068,31 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
             out[k] = refine_pose(image, camera, cs[k], plane, poses[k], opt)
         else:
             out[k] = refine_pose(None, camera, cs[k], plane, poses[k], opt, evidence=evidence, occluders=done_outlines)
-        T = out[k].camera_from_container if out[k].ok else poses[k].camera_from_container
-        if np.all(model_depths(cs[k], T) > MIN_DEPTH_M):
-            done_outlines = done_outlines + [silhouette_polygon(camera, T, cs[k], segments=32)]
+        hull = outline_in_front(camera, cs[k], out[k].camera_from_container if out[k].ok else poses[k].camera_from_container)
+        if hull is not None:
+            done_outlines = done_outlines + [hull]
     return out
+
+
+def outline_in_front(camera: Camera, container: Container, camera_from_container):
+    """The container's image outline as an occluder of farther ones, or None when part of it is behind the camera.
+
+    Its `silhouette_polygon` with 32 segments, ``(M, 2)`` pixels.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    >>> T = np.eye(4); T[2, 3] = 0.5
+    >>> outline_in_front(cam, c, T).shape[1], outline_in_front(cam, c, np.eye(4)) is None
+    (2, True)
+    """
+    from ..projection import silhouette_polygon
+
+    if not np.all(model_depths(container, camera_from_container) > MIN_DEPTH_M):
+        return None
+    return silhouette_polygon(camera, camera_from_container, container, segments=32)
 
 
 def search_evidence(image, camera: Camera, containers, plane: Plane, initials, options: RefineOptions | None = None):
