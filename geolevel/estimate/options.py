@@ -58,7 +58,10 @@ class EstimatorOptions:
         Where the back half of a level's curve is seen, the hypothesis must show on both halves
         (weighted geometric mean of their scores) rather than on their sum (True).
     contrast_weight : float
-        Weight of the appearance change across the curve relative to the edge term (0.5).
+        Weight of the appearance change across the curve relative to the edge term (0.25). The
+        region split also weighs how unlike liquid and air look, over the whole container;
+        0.5 -> 0.25 lowered MAPE on each of five rendered sets but one (equal there): 0.309 ->
+        0.285 pooled, F1@0.5 0.775 -> 0.784 (`benchmarks/compare_options.py`).
     contrast_px : float
         Distance (px) on each side of the curve at which appearance is compared (3).
     silhouette_margin_px : float
@@ -115,7 +118,7 @@ class EstimatorOptions:
     meniscus: bool = True
     back_weight: float = 0.5
     both_halves: bool = True
-    contrast_weight: float = 0.5
+    contrast_weight: float = 0.25
     contrast_px: float = 3.0
     silhouette_margin_px: float = 4.0
     min_points: int = 6
