@@ -215,6 +215,9 @@ def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, o
     def best_of(starts, evidence):
         return max(fitted(starts, evidence), key=lambda f: f.support, default=None)
 
+    def refuse(status, reason):
+        return PoseRefinement(status, reason, support=upright.support, inlier_fraction=upright.inlier_fraction)
+
     starts = starts_at(opt.tilt_probe_deg, TILT_STARTS)
     if not starts:
         return upright
@@ -228,15 +231,13 @@ def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, o
     for other in probes:
         apart = pose_errors(other.camera_from_container, probe.camera_from_container, container)[1]
         if apart > np.radians(opt.tilt_probe_deg) and other.support > probe.support - opt.support_margin:
-            return PoseRefinement(AMBIGUOUS, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than "
-                                             f"a standing one, but tilted two ways {np.degrees(apart):.0f} degrees apart about equally "
-                                             f"well (support {probe.support:+.0%} and {other.support:+.0%}): the image does not tell "
-                                             "which way it leans", support=upright.support, inlier_fraction=upright.inlier_fraction)
+            return refuse(AMBIGUOUS, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
+                                     f"standing one, but tilted two ways {np.degrees(apart):.0f} degrees apart about equally well "
+                                     f"(support {probe.support:+.0%} and {other.support:+.0%}): the image does not tell which way it leans")
     if opt.max_tilt_deg <= 0:
-        return PoseRefinement(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
-                                      f"standing one (support {probe.support:+.0%} vs {upright.support:+.0%}); the tilt search is "
-                                      "off (`max_tilt_deg` 0): give a tilted one its pose from a marker or a pose file",
-                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+        return refuse(TILTED, f"the outline fits a container tilted by about {opt.tilt_probe_deg:g} degrees better than a "
+                              f"standing one (support {probe.support:+.0%} vs {upright.support:+.0%}); the tilt search is "
+                              "off (`max_tilt_deg` 0): give a tilted one its pose from a marker or a pose file")
     # The search keeps the probe's direction; each tilt starts from the box again (a tilt moves the foot).
     fits = {float(opt.tilt_probe_deg): probe}
 
@@ -261,8 +262,7 @@ def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, o
     tail = "; give a tilted one its pose from a marker or a pose file"
     # A real tilt fits its neighbours too: a tilt whose neighbours do not fit is one lucky outline.
     if all(fits.get(d) is None for d in (deg - TILT_STEP_DEG, deg + TILT_STEP_DEG)):
-        return PoseRefinement(TILTED, f"{lead} the tilts {TILT_STEP_DEG:g} degrees beside it do not fit{tail}",
-                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+        return refuse(TILTED, f"{lead} the tilts {TILT_STEP_DEG:g} degrees beside it do not fit{tail}")
     # Leaning toward or away from the camera is foreshortened: it looks like standing a little
     # nearer or farther, and the image does not tell the tilt from the distance.
     n = plane.normal
@@ -270,9 +270,8 @@ def _tilt_check(image, camera, container, plane, box, upright: PoseRefinement, o
     lean, ahead = axis - (axis @ n) * n, sight - (sight @ n) * n
     off_sight = np.degrees(np.arccos(min(1.0, abs(lean @ ahead) / max(np.linalg.norm(lean) * np.linalg.norm(ahead), 1e-12))))
     if off_sight < ALONG_SIGHT_DEG:
-        return PoseRefinement(TILTED, f"{lead} it leans along the line of sight ({off_sight:.0f} degrees off it), where a tilt "
-                                      f"looks like standing nearer or farther{tail}",
-                              support=upright.support, inlier_fraction=upright.inlier_fraction)
+        return refuse(TILTED, f"{lead} it leans along the line of sight ({off_sight:.0f} degrees off it), where a tilt "
+                              f"looks like standing nearer or farther{tail}")
     return best
 
 
