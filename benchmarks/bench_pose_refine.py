@@ -11,8 +11,8 @@ For every instance the ground-truth pose is set on the support plane, perturbed 
   lying, tilted (a tilted container's tilt is taken from the ground truth: refinement keeps
   the rest orientation of its initial guess);
 - the failures by status and reason;
-- milliseconds per container on one core, wall and process CPU time (the machine may be shared),
-  evidence computation included (shared per image);
+- milliseconds per container on one core, wall and process CPU time (the machine may be shared:
+  the fastest of ``--repeat`` runs of each image), evidence computation included (shared per image);
 - the liquid level through `geolevel.estimate.estimate_levels` with the refined poses (a
   failed refinement is a miss) against the same with the ground-truth poses: median |error|
   (mm) and MAPE.
@@ -113,10 +113,12 @@ def run(dataset, split, plane_kind, args, opt):
         for g in gts:
             d = rng.uniform(-1, 1, 3) * np.array([args.shift_mm * 1e-3, args.shift_mm * 1e-3, np.radians(args.yaw_deg)])
             inits.append(g.with_params(g.x + d[0], g.y + d[1], g.yaw + d[2]))
-        t0, c0 = time.perf_counter(), time.process_time()
-        fits = refine_poses(frame.rgb, frame.camera, [i.container for i in insts], plane, inits, opt)
-        dt = (time.perf_counter() - t0) / max(1, len(insts))
-        dc = (time.process_time() - c0) / max(1, len(insts))
+        dt = dc = np.inf
+        for _ in range(args.repeat):  # the same fit each time: the fastest run is the least disturbed one
+            t0, c0 = time.perf_counter(), time.process_time()
+            fits = refine_poses(frame.rgb, frame.camera, [i.container for i in insts], plane, inits, opt)
+            dt = min(dt, (time.perf_counter() - t0) / max(1, len(insts)))
+            dc = min(dc, (time.process_time() - c0) / max(1, len(insts)))
         times.extend([(dt * 1e3, dc * 1e3)] * len(insts))
         placements = []
         for inst, g, f in zip(insts, gts, fits):
@@ -210,6 +212,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0, help="seed of the perturbations")
     p.add_argument("--shift-mm", type=float, default=15.0, help="perturbation of x and y, uniform in +-this (mm)")
     p.add_argument("--yaw-deg", type=float, default=10.0, help="perturbation of yaw, uniform in +-this (degrees)")
+    p.add_argument("--repeat", type=int, default=3, help="time each image's refinement this often and keep the fastest run "
+                   "(a shared machine's noise only ever adds time)")
     p.add_argument("--planes", default="gt,depth", help="comma-separated: gt (extrinsics), depth (RANSAC on the depth image)")
     args = p.parse_args(argv)
 

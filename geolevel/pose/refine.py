@@ -51,6 +51,7 @@ True
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -315,24 +316,29 @@ class EdgeEvidence:
         h, w = D.shape[1], D.shape[2]
         with np.errstate(invalid="ignore"):
             inside = (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)  # NaN compares False
-        u = np.clip(np.where(inside, u, 0.0), 0, w - 1.000001)
-        v = np.clip(np.where(inside, v, 0.0), 0, h - 1.000001)
+        outside = ~inside
+        u[outside] = 0.0
+        v[outside] = 0.0
+        np.clip(u, 0, w - 1.000001, out=u)
+        np.clip(v, 0, h - 1.000001, out=v)
         iu, iv = u.astype(np.int64), v.astype(np.int64)
         fu, fv = u - iu, v - iv
+        gu_, gv_ = 1 - fu, 1 - fv
         flat = D.reshape(-1)
         base = b * (h * w) + iv * w + iu
         d00, d01, d10, d11 = flat[base], flat[base + 1], flat[base + w], flat[base + w + 1]
         s = 0.5 * (sx + sy)  # level px per image px (the axes differ by rounding only)
-        d = ((1 - fu) * (1 - fv) * d00 + fu * (1 - fv) * d01 + (1 - fu) * fv * d10 + fu * fv * d11) / s
-        live = inside & (d < self.truncate_px)
-        dist = np.where(live, d, self.truncate_px)
+        d = (gu_ * gv_ * d00 + fu * gv_ * d01 + gu_ * fv * d10 + fu * fv * d11) / s
+        dead = ~(inside & (d < self.truncate_px))
+        d[dead] = self.truncate_px
         if not with_gradient:
-            return dist, None
+            return d, None
         # Derivatives of the bilinear interpolant, in image px per image px.
-        gu = ((1 - fv) * (d01 - d00) + fv * (d11 - d10)) * (sx / s)
-        gv = ((1 - fu) * (d10 - d00) + fu * (d11 - d01)) * (sy / s)
-        grad = np.where(live[:, None], np.stack([gu, gv], axis=1), 0.0)
-        return dist, grad
+        grad = np.empty((len(d), 2))
+        grad[:, 0] = (gv_ * (d01 - d00) + fv * (d11 - d10)) * (sx / s)
+        grad[:, 1] = (gu_ * (d10 - d00) + fu * (d11 - d01)) * (sy / s)
+        grad[dead] = 0.0
+        return d, grad
 
 
 def _as_uint8(image: np.ndarray) -> np.ndarray:
@@ -346,14 +352,23 @@ def _as_uint8(image: np.ndarray) -> np.ndarray:
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
-def _bin_tables(B: int):
-    """Look-up tables from the half-bin index ``q`` in ``[0, 2B)`` (and ``2B`` for no edge) to the two bins."""
-    q = np.arange(2 * B)
-    own = (q // 2) % B
+@functools.lru_cache(maxsize=8)
+def _free_tables(B: int):
+    """Per bin, a `cv2.LUT` table from a pixel's half-bin index to 0 (an edge of that bin) or 255 (none).
+
+    A half-bin index ``q`` in ``[0, 4B]`` cuts 360 degrees of gradient direction into ``4B``;
+    orientation is direction mod 180 degrees, ``q mod 2B``; 255 marks a pixel without an edge.
+    """
+    q = np.arange(256) % (2 * B)
+    own = q // 2
     # Each edge also joins the nearer neighbouring bin: bins overlap, no orientation falls between.
     other = np.where(q % 2 == 1, own + 1, own - 1) % B
-    none = np.array([255])
-    return np.concatenate([own, none]).astype(np.uint8), np.concatenate([other, none]).astype(np.uint8)
+    tables = []
+    for b in range(B):
+        t = np.where((own == b) | (other == b), 0, 255).astype(np.uint8)
+        t[4 * B + 1:] = 255
+        tables.append(t)
+    return tables
 
 
 def _oriented_distances(level_img: np.ndarray, opt: RefineOptions):
@@ -365,23 +380,29 @@ def _oriented_distances(level_img: np.ndarray, opt: RefineOptions):
     dx = cv2.Sobel(g, cv2.CV_16S, 1, 0, ksize=3)
     dy = cv2.Sobel(g, cv2.CV_16S, 0, 1, ksize=3)
     if dx.ndim == 3:
-        # Per pixel, the channel of the largest gradient: a tinted liquid's edge need not be a grey one.
-        mag = np.abs(dx) + np.abs(dy)
-        pick = np.argmax(mag, axis=2)[..., None]
-        dx = np.ascontiguousarray(np.take_along_axis(dx, pick, axis=2)[..., 0])
-        dy = np.ascontiguousarray(np.take_along_axis(dy, pick, axis=2)[..., 0])
+        # Per pixel, the channel of the largest gradient (the first one on ties): a tinted
+        # liquid's edge need not be a grey one. Channel by channel on contiguous planes: an
+        # argmax across the interleaved channels costs as much as the rest of the function.
+        dxs, dys = cv2.split(dx), cv2.split(dy)
+        dx, dy = dxs[0], dys[0]
+        best = np.abs(dx) + np.abs(dy)
+        for cx, cy in zip(dxs[1:], dys[1:]):
+            mag = np.abs(cx) + np.abs(cy)
+            more = cv2.compare(mag, best, cv2.CMP_GT)
+            cv2.copyTo(cx, more, dx)
+            cv2.copyTo(cy, more, dy)
+            np.maximum(best, mag, out=best)
     edges = cv2.Canny(dx, dy, float(opt.canny_low), float(opt.canny_high), L2gradient=True)
     B = opt.bins
-    ang = cv2.phase(dx.astype(np.float32), dy.astype(np.float32))  # [0, 2 pi): orientation mod pi below
-    q = (ang * np.float32(2 * B / np.pi)).astype(np.int32) % (2 * B)
-    q[edges == 0] = 2 * B
-    own_lut, other_lut = _bin_tables(B)
-    own, other = own_lut[q], other_lut[q]
+    # Half-bins over 360 degrees of gradient direction, [0, 4B], on the (sparse) edge pixels; 255: no edge.
+    on = np.flatnonzero(edges)
+    ang = cv2.phase(dx.reshape(-1)[on].astype(np.float32), dy.reshape(-1)[on].astype(np.float32)).reshape(-1)  # [0, 2 pi]
+    q = np.full(edges.shape, 255, np.uint8)
+    q.reshape(-1)[on] = (ang * np.float32(2 * B / np.pi)).astype(np.uint8)
     trunc = opt.truncate_px + 2.0
     out = np.empty((B,) + edges.shape, np.float32)
-    for b in range(B):
-        free = cv2.bitwise_and(cv2.compare(own, b, cv2.CMP_NE), cv2.compare(other, b, cv2.CMP_NE))
-        d = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_5)
+    for b, free_lut in enumerate(_free_tables(B)):
+        d = cv2.distanceTransform(cv2.LUT(q, free_lut), cv2.DIST_L2, cv2.DIST_MASK_5)
         np.minimum(d, trunc, out=out[b])
     return out, edges > 0
 
@@ -559,7 +580,7 @@ def _hull_points(xy_v, vertices, spacing, max_points):
 
     idx = cv2.convexHull(xy_v.astype(np.float32), returnPoints=False).reshape(-1)
     hv = xy_v[idx]
-    edge = np.roll(hv, -1, axis=0) - hv
+    edge = _next(hv) - hv
     length = np.linalg.norm(edge, axis=1)
     keep = length > 1e-9
     idx, hv, edge, length = idx[keep], hv[keep], edge[keep], length[keep]
@@ -568,36 +589,47 @@ def _hull_points(xy_v, vertices, spacing, max_points):
     spacing = max(spacing, float(length.sum()) / max_points)
     counts = np.maximum(1, np.ceil(length / spacing).astype(np.int64))
     k = np.repeat(np.arange(len(idx)), counts)
-    t = np.concatenate([np.arange(c) / c for c in counts])
-    a, b = vertices[idx[k]], vertices[np.roll(idx, -1)[k]]
+    t = (np.arange(len(k)) - np.repeat(np.cumsum(counts) - counts, counts)) / np.repeat(counts, counts)
+    a, b = vertices[idx[k]], vertices[_next(idx)[k]]
     P = (1 - t)[:, None] * a + t[:, None] * b
     ang = np.mod(np.arctan2(edge[k, 1], edge[k, 0]) + np.pi / 2, np.pi)
     return P, ang, hv
 
 
-def _distance_to_polygon(xy, poly):
-    """Distance (px) of points ``(N, 2)`` to the boundary of a closed polygon ``(M, 2)``."""
-    a = poly[None, :, :]
-    ab = np.roll(poly, -1, axis=0)[None, :, :] - a
-    ap = xy[:, None, :] - a
-    t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-12), 0.0, 1.0)
-    d = ap - t[..., None] * ab
-    return np.sqrt(np.min(np.sum(d * d, axis=2), axis=1))
+def _next(a):
+    """``a`` shifted by one along axis 0, the first row last (``np.roll(a, -1, axis=0)``, cheaper on short arrays)."""
+    return np.concatenate([a[1:], a[:1]])
 
 
-def _loop_points(camera, T, loop, hull, front_only, spacing, max_points):
-    """Interior points of a projected loop (not on the hull), optionally its front half only."""
+def _inward_edges(poly):
+    """The edge lines of a convex polygon ``(M, 2)``: inward unit normals ``(M, 2)`` and offsets ``(M,)``.
+
+    Inside a convex polygon (an intersection of half-planes) the nearest boundary point lies on
+    the nearest edge line, so a point's distance to the boundary is ``min(xy @ n.T - c)``
+    (negative outside): one matrix product instead of a distance to every segment.
+    """
+    nxt = _next(poly)
+    ab = nxt - poly
+    turn = np.sign(np.sum(poly[:, 0] * nxt[:, 1] - nxt[:, 0] * poly[:, 1])) or 1.0  # either way round
+    n = turn * np.stack([-ab[:, 1], ab[:, 0]], axis=1) / np.maximum(np.linalg.norm(ab, axis=1), 1e-12)[:, None]
+    return n, np.sum(n * poly, axis=1)
+
+
+def _loop_points(camera, T, loop, hull_edges, front_only, spacing, max_points):
+    """Interior points of a projected loop (not on the hull, `_inward_edges`), optionally its front half only."""
     if len(loop) < 3:
         return np.zeros((0, 3)), np.zeros(0)
     Pc = loop @ T[:3, :3].T + T[:3, 3]
     xy = project_points(camera.K, camera.dist, Pc)
     ok = np.all(np.isfinite(xy), axis=1)
-    tang = np.roll(xy, -1, axis=0) - np.roll(xy, 1, axis=0)
+    tang = _next(xy) - np.concatenate([xy[-1:], xy[:-1]])
     ang = np.mod(np.arctan2(tang[:, 1], tang[:, 0]) + np.pi / 2, np.pi)
     if front_only:
-        ok &= np.linalg.norm(Pc, axis=1) <= np.linalg.norm(Pc.mean(axis=0))
-    if len(hull) >= 3 and np.any(ok):
-        ok[ok] &= _distance_to_polygon(xy[ok], hull) > 1.5 * spacing
+        mid = Pc.mean(axis=0)
+        ok &= np.sum(Pc * Pc, axis=1) <= mid @ mid  # the nearer half
+    if hull_edges is not None and np.any(ok):
+        n, c = hull_edges
+        ok[ok] &= np.min(xy[ok] @ n.T - c, axis=1) > 1.5 * spacing
     sel = np.flatnonzero(ok)
     if len(sel) > max_points:
         sel = sel[np.linspace(0, len(sel) - 1, max_points).astype(np.int64)]
@@ -610,8 +642,9 @@ def _model_points(camera, T, model: _Model, opt: RefineOptions, visible_fn):
     if not np.all(np.isfinite(xy_v)):
         return None
     P_s, a_s, hull = _hull_points(xy_v, model.vertices, opt.spacing_px, opt.max_points)
-    P_t, a_t = _loop_points(camera, T, model.top, hull, False, opt.spacing_px, opt.max_points // 2)
-    P_b, a_b = _loop_points(camera, T, model.bottom, hull, True, opt.spacing_px, opt.max_points // 2)
+    edges = _inward_edges(hull) if len(hull) >= 3 else None
+    P_t, a_t = _loop_points(camera, T, model.top, edges, False, opt.spacing_px, opt.max_points // 2)
+    P_b, a_b = _loop_points(camera, T, model.bottom, edges, True, opt.spacing_px, opt.max_points // 2)
     P = np.concatenate([P_s, P_t, P_b])
     ang = np.concatenate([a_s, a_t, a_b])
     w = np.concatenate([np.ones(len(P_s)), np.full(len(P_t) + len(P_b), opt.loop_weight)])
@@ -663,21 +696,30 @@ class _Problem:
         x, y, yaw = params
         cy, sy = np.cos(yaw), np.sin(yaw)
         Q = P @ self.rest[:3, :3].T + self.rest[:3, 3]
-        Qr = np.stack([cy * Q[:, 0] - sy * Q[:, 1], sy * Q[:, 0] + cy * Q[:, 1], Q[:, 2]], axis=1)
+        n = len(Q)
+        Qr = np.empty((n, 3))
+        Qr[:, 0] = cy * Q[:, 0] - sy * Q[:, 1]
+        Qr[:, 1] = sy * Q[:, 0] + cy * Q[:, 1]
+        Qr[:, 2] = Q[:, 2]
         CR, Ct = self.C[:3, :3], self.C[:3, 3]
-        X = (Qr + np.array([x, y, 0.0])) @ CR.T + Ct
-        # Directions of the three motions in the camera frame; the image Jacobian by a small step
-        # along each (the camera's distortion included), 1e-5 m or rad: far below a pixel.
-        dirs = (np.broadcast_to(CR[:, 0], X.shape), np.broadcast_to(CR[:, 1], X.shape),
-                np.stack([-Qr[:, 1], Qr[:, 0], np.zeros(len(Qr))], axis=1) @ CR.T)
+        # The points, then each moved a small step (1e-5 m or rad: far below a pixel) along the
+        # three motions in the camera frame: the image Jacobian by differences, the camera's
+        # distortion included.
         h = 1e-5
-        K, dist = self.camera.K, self.camera.dist
-        n = len(X)
-        uv = project_points(K, dist, np.concatenate([X, X + h * dirs[0], X + h * dirs[1], X + h * dirs[2]]))
+        Xs = np.empty((4 * n, 3))
+        X = Xs[:n]
+        np.matmul(Qr + np.array([x, y, 0.0]), CR.T, out=X)
+        X += Ct
+        turn = np.zeros((n, 3))
+        turn[:, 0], turn[:, 1] = -Qr[:, 1], Qr[:, 0]
+        Xs[n:2 * n] = X + h * CR[:, 0]
+        Xs[2 * n:3 * n] = X + h * CR[:, 1]
+        Xs[3 * n:] = X + h * (turn @ CR.T)
+        uv = project_points(self.camera.K, self.camera.dist, Xs)
         xy = uv[:n]
         d, grad = self.ev.distance_and_gradient(level, xy, bins)
         duv = (uv[n:].reshape(3, n, 2) - xy[None]) / h
-        J = np.einsum("jnk,nk->nj", duv, grad)
+        J = (duv[:, :, 0] * grad[:, 0] + duv[:, :, 1] * grad[:, 1]).T
         return w * d, w[:, None] * J
 
 
@@ -805,15 +847,18 @@ def _score(prob: _Problem, params, free, level=-1):
 def _background_share(prob: _Problem, params, footprint, pts):
     """Median inlier share of the outline ``pts`` (at ``params``) shifted by its footprint on the plane."""
     P, bins, w = pts[0], pts[1], pts[2]
-    shares = []
-    for ang in np.arange(8) * (np.pi / 4):
-        q = params + np.array([2.0 * footprint * np.cos(ang), 2.0 * footprint * np.sin(ang), 0.0])
-        xy = _project(prob.camera, prob.pose(*q), P)
-        vis = prob.visible(xy)
-        if vis.sum() < prob.opt.min_points:
-            continue
-        d = prob.ev.distance(-1, xy[vis], bins[vis])
-        shares.append(float(np.sum(w[vis] * (d <= prob.opt.inlier_px)) / np.sum(w[vis])))
+    n = len(P)
+    angles = np.arange(8) * (np.pi / 4)
+    shifts = params + 2.0 * footprint * np.stack([np.cos(angles), np.sin(angles), np.zeros(8)], axis=1)
+    # The eight shifted outlines in one projection and one lookup (the steps are all per point).
+    Ts = [prob.pose(*q) for q in shifts]
+    X = np.concatenate([P @ T[:3, :3].T + T[:3, 3] for T in Ts])
+    xy = project_points(prob.camera.K, prob.camera.dist, X)
+    vis = prob.visible(xy)
+    hit = np.zeros(len(xy), bool)
+    hit[vis] = prob.ev.distance(-1, xy[vis], np.tile(bins, 8)[vis]) <= prob.opt.inlier_px
+    vis, hit = vis.reshape(8, n), hit.reshape(8, n)
+    shares = [float(np.sum(w[v] * h[v]) / np.sum(w[v])) for v, h in zip(vis, hit) if v.sum() >= prob.opt.min_points]
     return float(np.median(shares)) if shares else 0.0
 
 
@@ -845,12 +890,12 @@ def _as_plane_pose(initial, plane, container) -> PlanePose:
 def _search_region_px(camera, pose: PlanePose, model: _Model, opt) -> np.ndarray | None:
     """Bounding box ``(x0, y0, x1, y1)`` of the outline over the search region, or None."""
     r = opt.search_radius
-    xs = []
+    Xs = []
     for dx, dy in ((-r, -r), (-r, r), (r, -r), (r, r), (0.0, 0.0)):
         T = pose.camera_from_plane @ plane_motion(pose.x + dx, pose.y + dy, pose.yaw) @ pose.plane_from_rest
-        xy = _project(camera, T, model.vertices)
-        xs.append(xy[np.all(np.isfinite(xy), axis=1)])
-    pts = np.concatenate(xs)
+        Xs.append(model.vertices @ T[:3, :3].T + T[:3, 3])
+    xy = project_points(camera.K, camera.dist, np.concatenate(Xs))
+    pts = xy[np.all(np.isfinite(xy), axis=1)]
     if len(pts) == 0:
         return None
     m = opt.truncate_px + 8.0
