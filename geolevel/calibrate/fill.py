@@ -562,7 +562,7 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     >>> item = images_from_dataset(Dataset("data/calibration/beaker-250ml"), "val", "beaker-250ml")[2]
     >>> sample, why = observe(catalog.load("beaker-250ml"), item)
     >>> round(sample.volume * 1e6), round(sample.level_z * 1e3, 1), why
-    (100, 29.2, '')
+    (100, 29.6, '')
 
     Raises
     ------
@@ -654,7 +654,7 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     >>> guess = cylinder("beaker-250ml", outer_radius=0.035, height=0.095, wall=0.0028, bottom=0.0045)
     >>> cal = calibrate_fill(guess, sorted(images, key=lambda i: i.volume)[::5])
     >>> cal.ok, cal.identifiable, round(cal.container.spec["bottom"], 1)
-    (True, {'bottom': True, 'wall': True, 'scale': False}, 1.3)
+    (True, {'bottom': True, 'wall': True, 'scale': False}, 1.7)
     """
     opt = options or FillCalibrationOptions()
     images = tuple(images)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import project_points
-from ..physics import meniscus_rise, wall_ior
+from ..physics import meniscus_seen, wall_ior
 from ..tolerances import NORM_EPS
 from ..validate import as_direction
 from .evidence import Evidence, oriented_response, sample
@@ -45,8 +45,8 @@ class CurveSet:
 
 
 def seen_offset(container, options: EstimatorOptions) -> float:
-    """Height (m) of the seen contact line above the flat level: the meniscus rise, or 0."""
-    return meniscus_rise(container.material) if options.meniscus else 0.0
+    """Height (m) of the seen contact line above the flat level: where the meniscus is seen (`meniscus_seen`), or 0."""
+    return meniscus_seen(container.material) if options.meniscus else 0.0
 
 
 def project_curves(camera, camera_from_container, container, heights, up_in_container, options: EstimatorOptions) -> CurveSet:

@@ -47,8 +47,8 @@ Examples
 >>> est = lift_glass(GlassEvidence(xy, rim_points=rim, base_points=base, side_points=sides), cam, table)
 >>> est.quantity_status["taper"], round(est.radius * 1e3, 2), round(est.height * 1e3, 2), round(float(np.degrees(est.taper)), 2)
 ('fitted', 40.0, 110.0, 5.19)
->>> round(est.liquid_height * 1e3, 2), round(est.volume * 1e6, 1)          # 60 - 7 (bottom) - 2.5 (meniscus)
-(50.5, 152.0)
+>>> round(est.liquid_height * 1e3, 2), round(est.volume * 1e6, 1)          # 60 - 7 (bottom) - 2.125 (meniscus seen)
+(50.87, 153.3)
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ from ..camera import Camera, project_points, unproject_normalized
 from ..container import frustum
 from ..errors import DTypeError, GeometryError, InputError
 from ..fitting import solve
-from ..physics import MENISCUS_RISE_M
+from ..physics import meniscus_seen
 from ..pose.initial import plane_frame
 from ..pose.plane import Plane
 from ..validate import as_int, as_scalar, choice
@@ -100,8 +100,9 @@ class LiftOptions:
         Bottom thickness (m) assumed, 7 mm: the middle of pressed tumblers' 4-11 mm. Its error
         moves the liquid height one for one.
     meniscus : float
-        Rise (m) of the visible liquid line above the flat level at the wall (2.5 mm: water on
-        glass, `geolevel.physics.MENISCUS_RISE_M`); set 0 for liquids that do not wet glass.
+        Height (m) of the visible liquid line above the flat level (2.125 mm: where the meniscus
+        of water on glass is seen, `geolevel.physics.meniscus_seen`); set 0 for liquids that do
+        not wet glass.
     robust_scale_px : float
         Pseudo-Huber scale (px), 2: residuals beyond it count linearly.
     pixel_sigma : float
@@ -131,7 +132,7 @@ class LiftOptions:
 
     wall: float = 2.0e-3
     bottom: float = 7.0e-3
-    meniscus: float = MENISCUS_RISE_M["glass"]
+    meniscus: float = meniscus_seen("glass")
     robust_scale_px: float = 2.0
     pixel_sigma: float = 1.5
     sample_weight: float = 0.25

@@ -43,12 +43,12 @@ def test_level_recovered_from_drawn_liquid(h, elev):
 
 
 def test_meniscus_on_glass_is_modelled():
-    # Glass: the line seen is the top of the meniscus (2.5 mm above the flat level).
+    # Glass: the line seen is the meniscus, 2.125 mm above the flat level (physics.meniscus_seen).
     c = _beaker("glass")
     T = _pose(25.0)
     img = _liquid_image(c, T, 0.04, np.random.default_rng(1), draw_meniscus=False)  # a line at 40 mm...
     est = estimate_level(img, CAM, c, T)
-    assert est.ok and est.height == pytest.approx(0.04 - 2.5e-3, abs=0.4e-3)  # ...read as its meniscus top
+    assert est.ok and est.height == pytest.approx(0.04 - 2.125e-3, abs=0.4e-3)  # ...read as its meniscus
     flat = estimate_level(img, CAM, c, T, options=EstimatorOptions(meniscus=False))
     assert flat.height == pytest.approx(0.04, abs=0.4e-3)
 

@@ -58,6 +58,19 @@ def test_an_empty_container_read_at_an_edge_is_not_confident(run):
     assert r["diagnostics"]["delta_e_liquid"] < 4.0 and r["confidence"] < 0.2
 
 
+def test_glass_with_a_meniscus_is_read_without_a_bias(run):
+    # The line a camera sees on glass is the edge of the meniscus band, below the very contact
+    # point (physics.MENISCUS_SEEN_FRACTION). Taking it for the full rise read these 0.27 mm low
+    # (median), the plastic ones 0.03 mm.
+    meniscus = {(f.scene, f.im_id, i.gt_idx): i.truth.extra.get("meniscus_mm", 0.0)
+                for f in Dataset(FIXTURES).frames("val", load_images=False) for i in f.instances if i.truth is not None}
+    err = [x["liquid_h_mm"] - x["gt"]["liquid_h_mm"] for x in run.instances
+           if x["status"] == "ok" and meniscus[(x["scene"], x["im_id"], x["gt_idx"])] > 0]
+    err = [e for e in err if abs(e) < 3.0]  # readings of the level, not of another edge
+    assert len(err) >= 15
+    assert abs(np.median(err)) < 0.25
+
+
 def test_contact_line_scores(run):
     cl = run.metrics["cl"]
     assert cl["f1_50"] > 0.65 and cl["mf1"] > 0.6

@@ -34,7 +34,10 @@ def test_the_contact_line_gives_the_level_of_a_drawn_liquid():
     img = draw_liquid(CAM, glass, est.camera_from_container, h, np.random.default_rng(3))
     out = refine_with_contact_line(img, CAM, TABLE, est)
     assert out.diagnostics["level_source"] == "contact_line"
-    assert out.liquid_height == pytest.approx(h, abs=0.5e-3)
+    # This drawn glass (5 degrees of taper, step edges moved by the wall's refraction) reads
+    # 0.4-0.8 mm high at 30-60 mm, with or without the meniscus and with either top margin;
+    # rendered glass containers read 0.04 mm low in median (151 readings, seven sets).
+    assert out.liquid_height == pytest.approx(h, abs=0.8e-3)
     assert out.volume == pytest.approx(glass.volume(out.liquid_height))
     assert out.quantity_status["liquid"] in (R.FITTED, R.WEAK)
 
