@@ -323,20 +323,20 @@ class EdgeEvidence:
         np.clip(v, 0, h - 1.000001, out=v)
         iu, iv = u.astype(np.int64), v.astype(np.int64)
         fu, fv = u - iu, v - iv
-        gu_, gv_ = 1 - fu, 1 - fv
+        ru, rv = 1 - fu, 1 - fv  # the bilinear weights' other halves
         flat = D.reshape(-1)
         base = b * (h * w) + iv * w + iu
         d00, d01, d10, d11 = flat[base], flat[base + 1], flat[base + w], flat[base + w + 1]
         s = 0.5 * (sx + sy)  # level px per image px (the axes differ by rounding only)
-        d = (gu_ * gv_ * d00 + fu * gv_ * d01 + gu_ * fv * d10 + fu * fv * d11) / s
+        d = (ru * rv * d00 + fu * rv * d01 + ru * fv * d10 + fu * fv * d11) / s
         dead = ~(inside & (d < self.truncate_px))
         d[dead] = self.truncate_px
         if not with_gradient:
             return d, None
         # Derivatives of the bilinear interpolant, in image px per image px.
         grad = np.empty((len(d), 2))
-        grad[:, 0] = (gv_ * (d01 - d00) + fv * (d11 - d10)) * (sx / s)
-        grad[:, 1] = (gu_ * (d10 - d00) + fu * (d11 - d01)) * (sy / s)
+        grad[:, 0] = (rv * (d01 - d00) + fv * (d11 - d10)) * (sx / s)
+        grad[:, 1] = (ru * (d10 - d00) + fu * (d11 - d01)) * (sy / s)
         grad[dead] = 0.0
         return d, grad
 
