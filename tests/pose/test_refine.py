@@ -206,6 +206,23 @@ def test_edge_evidence_shapes_and_roi():
         edge_evidence(img, roi=(0, 0, 10))
 
 
+def test_edge_evidence_takes_the_strongest_colour_channel():
+    # A vertical edge in the blue channel only (a tinted liquid's edge need not be a grey one),
+    # a horizontal one in red and green: each pixel takes the direction of its strongest channel.
+    img = np.full((48, 64, 3), 100, np.uint8)
+    img[:, 30:, 2] = 200
+    img[30:, :, :2] = 160
+    ev = edge_evidence(img)
+    d = ev.distance(-1, np.array([[29.5, 10.0], [29.5, 10.0], [10.0, 29.5], [10.0, 29.5]]), np.array([0, 3, 3, 0]))
+    assert d[0] < 1.0 and d[1] == RefineOptions().truncate_px  # the blue edge, vertical
+    assert d[2] < 1.0 and d[3] == RefineOptions().truncate_px  # the red-green one, horizontal
+    grey = edge_evidence(img, RefineOptions(colour=False))  # on luminance the blue edge is weak (11 levels)
+    assert grey.distance(-1, np.array([[29.5, 10.0]]), np.array([0]))[0] > d[0]
+    blank = edge_evidence(np.full((40, 60, 3), 128, np.uint8))
+    assert not any(lev.edges.any() for lev in blank.levels)
+    assert np.all(blank.distance(-1, np.array([[30.0, 20.0]]), np.array([0])) == RefineOptions().truncate_px)
+
+
 @pytest.mark.skipif(not (FIXTURES / "val").is_dir(), reason="fixtures not present")
 def test_accuracy_on_rendered_fixtures():
     """Perturbed ground truth (+-15 mm, +-10 degrees) on rendered images: real thresholds."""
