@@ -78,10 +78,12 @@ SOLVERS = ("gauss-newton", "ipopt")
 WEAK_LIQUID_CONFIDENCE = 0.7
 
 #: Levenberg-Marquardt stops on a step below this (m for the position, relative for radius and
-#: height, rad for the taper: 1e-7 is 0.1 micrometre on a 10 cm glass) ...
-LM_STEP_TOL = 1e-7
-#: ... or on a relative cost decrease below this (the cost is then flat to float precision's 1e-10 of it).
-LM_GAIN_TOL = 1e-10
+#: height, rad for the taper: 1e-5 is 10 micrometres, 1e-5 of the size, 0.0006 degrees) ...
+LM_STEP_TOL = 1e-5
+#: ... or on a relative cost decrease below this. Against 1e-7 and 1e-10, these moved no fitted
+#: quantity of 33 rendered glasses by more than 7 micrometres (or 7 microradians) and took the
+#: lift from 3.0 to 2.5 ms.
+LM_GAIN_TOL = 1e-8
 
 #: Most sampled points per curve in one fit; more are thinned evenly (the cost is linear).
 MAX_RIM, MAX_BASE, MAX_SIDE, MAX_LIQUID = 48, 24, 48, 48
