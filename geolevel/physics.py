@@ -28,7 +28,8 @@ MENISCUS_RISE_M = {"glass": 2.5e-3, "polystyrene": 0.0, "polypropylene": 0.0, "p
 #: fraction of a millimetre thick (exp(-d / CAPILLARY_LENGTH_M) of the rise at d from the wall: the
 #: top 15 % of the rise is a film under 0.45 mm, a pixel or less at bench distances). Measured on the
 #: rendered development sets (fixtures, held-out split, seed 4001: median 0.86 over 72 glass
-#: containers with a meniscus, each read within 3 mm); four later renders gave 0.92 (77).
+#: containers with a meniscus, each read within 3 mm); four later renders gave 0.92 (77) and a fresh
+#: one 0.75 (21): it varies with the scene's meniscus and view, 0.85 is their middle.
 MENISCUS_SEEN_FRACTION = 0.85
 
 #: Refractive index of water and aqueous media (culture medium is 1.335).

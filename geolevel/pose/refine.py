@@ -367,8 +367,9 @@ def _free_tables(B: int):
     for b in range(B):
         t = np.where((own == b) | (other == b), 0, 255).astype(np.uint8)
         t[4 * B + 1:] = 255
+        t.setflags(write=False)  # cached: shared by every call
         tables.append(t)
-    return tables
+    return tuple(tables)
 
 
 def _oriented_distances(level_img: np.ndarray, opt: RefineOptions):
