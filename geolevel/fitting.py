@@ -37,6 +37,11 @@ LO_STEPS = 2
 #: Trials `ransac` scores at once for a class with ``sample_residuals``.
 RANSAC_BATCH = 16
 
+#: `CubicBezierModel`'s refinement stops once a step moves the curve's points by less than this
+#: (rms, in the data's unit: px for image curves). Contact-line points scatter by tenths of a
+#: pixel; the last iterations of a linearly converging fit only move the curve by hundredths.
+BEZIER_STEP_TOL = 0.01
+
 
 @dataclass(frozen=True)
 class FitFailure:
@@ -356,8 +361,11 @@ def _refine_joint(ctrl, p, t, iterations):
 
     The points are a few dozen: the cost is numpy's per-call overhead, so each step computes
     what it needs once (the accepted trial's basis and residuals start the next iteration).
+    It stops after ``iterations`` steps, or once a step moves the points by less than
+    `BEZIER_STEP_TOL` rms.
     """
     lam = 1e-3
+    tol = len(p) * BEZIER_STEP_TOL**2
     B = bezier_basis(t)  # (N, 4)
     r = B @ ctrl - p  # (N, 2)
     f = float((r * r).sum())
@@ -397,11 +405,15 @@ def _refine_joint(ctrl, p, t, iterations):
             r_new = B_new @ c_new - p
             f_new = float((r_new * r_new).sum())
             if f_new < f:
+                # For a least-squares step the cost falls by about the squared move of the points.
+                settled = f - f_new < tol
                 ctrl, t, f, B, r = c_new, t_new, f_new, B_new, r_new
                 lam = max(lam / 10, 1e-9)
                 break
             lam *= 10
         else:
+            break
+        if settled:
             break
     return ctrl, t
 
