@@ -38,6 +38,8 @@ def glass_dict(est, bbox) -> dict:
         "quantity_status": dict(est.quantity_status), "quantity_reason": dict(est.quantity_reason),
         "std": {k: float(v) for k, v in est.std.items()},
         "level_source": est.diagnostics.get("level_source"),
+        # The contact line's own confidence in the level it read (None when the level is not its).
+        "level_confidence": est.diagnostics["contact_line"]["confidence"] if est.diagnostics.get("level_source") == "contact_line" else None,
     }
 
 

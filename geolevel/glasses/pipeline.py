@@ -43,7 +43,8 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     projection of that contact line's front point (`geolevel.glasses.model.spill_keypoints`).
     ``options`` are the estimator's (`geolevel.estimate.options.EstimatorOptions`); by default its
     own with `REFINE_TOP_MARGIN`. The liquid's status is `WEAK` below
-    `WEAK_CONTACT_LINE_CONFIDENCE`. When that estimator has no level to give (an empty or a
+    `WEAK_CONTACT_LINE_CONFIDENCE`, and the glass's confidence follows its liquid's status
+    (`relevel_confidence`). When that estimator has no level to give (an empty or a
     brimful glass, or no clear line), the liquid is `NOT_SEEN` with its reason and the fluid
     keypoint's level goes to ``diagnostics["keypoint_liquid_height"]``; with
     ``keep_keypoint_level`` (keypoints from a model one trusts) that level is kept as `WEAK`
@@ -83,8 +84,8 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         # (an empty glass's base, the rim), so the level is not reported on its word.
         qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
         why = f"the contact-line estimator found no level ({lv.status}: {lv.reason})"
-        conf = est.confidence * (1.0 if est.quantity_status.get("liquid") == R.WEAK else WEAK_LIQUID_CONFIDENCE)
         if keep_keypoint_level:
+            conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), R.WEAK)
             qs["liquid"] = R.WEAK
             qr["liquid"] = f"fluid keypoint only: {why}"
             return replace(est, confidence=conf, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
@@ -94,8 +95,9 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         kp = est.keypoints.copy()
         kp[4] = np.nan
         std = {k: v for k, v in est.std.items() if k != "contact_height"}
-        return replace(est, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp, std=std,
-                       quantity_status=qs, quantity_reason=qr, diagnostics=diag)
+        conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), R.NOT_SEEN)
+        return replace(est, confidence=conf, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp,
+                       std=std, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
     diag["level_source"] = "contact_line"
     diag["keypoint_liquid_height"] = est.liquid_height
     diag["keypoint_fluid_level"] = [float(v) for v in est.keypoints[4]]
@@ -106,8 +108,29 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
     qs["liquid"] = R.FITTED if lv.confidence >= WEAK_CONTACT_LINE_CONFIDENCE else R.WEAK
     qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:g} mm assumed"
-    return replace(est, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, contact_height=z_contact, keypoints=kp,
-                   quantity_status=qs, quantity_reason=qr, diagnostics=diag)
+    conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), qs["liquid"])
+    return replace(est, confidence=conf, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, contact_height=z_contact,
+                   keypoints=kp, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
+
+
+def relevel_confidence(confidence: float, old_liquid: str | None, new_liquid: str) -> float:
+    """A glass's confidence once its level is replaced: the lift's, with the new level's liquid factor.
+
+    `lift_glass` multiplies a glass's confidence by `WEAK_LIQUID_CONFIDENCE` when its liquid
+    is `WEAK`; a level read anew (by the contact line) takes that factor off or puts it on, so
+    that a glass whose reported level is weak never keeps the confidence of a sure one.
+
+    Examples
+    --------
+    >>> round(relevel_confidence(0.9, R.FITTED, R.WEAK), 3)
+    0.63
+    >>> round(relevel_confidence(0.63, R.WEAK, R.FITTED), 3)
+    0.9
+    >>> relevel_confidence(0.9, R.NOT_SEEN, R.FITTED)
+    0.9
+    """
+    base = confidence / WEAK_LIQUID_CONFIDENCE if old_liquid == R.WEAK else confidence
+    return min(1.0, base * (WEAK_LIQUID_CONFIDENCE if new_liquid == R.WEAK else 1.0))
 
 
 def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=None, keypoint_options: KeypointOptions | None = None,

@@ -94,6 +94,8 @@ def test_no_glass_and_the_command(tmp_path):
     assert out["status"] == "ok", out["reason"]
     assert out["radius_mm"] == pytest.approx(40.0, rel=0.05)
     assert len(out["camera_from_container"]) == 16
+    # The level's own confidence only where the contact line read it.
+    assert (out["level_confidence"] is None) == (out["level_source"] != "contact_line")
     assert (tmp_path / "ov.png").is_file()
 
 

@@ -7,9 +7,9 @@ from conftest import draw_liquid
 from geolevel import Camera
 from geolevel.glasses import result as R
 from geolevel.glasses.evidence import GlassEvidence
-from geolevel.glasses.lifting import glass_keypoints, glass_pose, lift_glass
+from geolevel.glasses.lifting import WEAK_LIQUID_CONFIDENCE, glass_keypoints, glass_pose, lift_glass
 from geolevel.glasses.model import outline_points
-from geolevel.glasses.pipeline import estimate_glass, refine_with_contact_line
+from geolevel.glasses.pipeline import estimate_glass, refine_with_contact_line, relevel_confidence
 from geolevel.pose import Plane
 
 CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
@@ -40,6 +40,16 @@ def test_the_contact_line_gives_the_level_of_a_drawn_liquid():
     assert out.liquid_height == pytest.approx(h, abs=0.8e-3)
     assert out.volume == pytest.approx(glass.volume(out.liquid_height))
     assert out.quantity_status["liquid"] in (R.FITTED, R.WEAK)
+    # The glass's confidence is the lift's, with the factor of the new level's status.
+    assert out.confidence == pytest.approx(relevel_confidence(est.confidence, est.quantity_status["liquid"], out.quantity_status["liquid"]))
+
+
+def test_a_weak_level_lowers_the_glass_confidence_and_a_sure_one_restores_it():
+    assert relevel_confidence(0.8, R.FITTED, R.WEAK) == pytest.approx(0.8 * WEAK_LIQUID_CONFIDENCE)
+    assert relevel_confidence(0.8 * WEAK_LIQUID_CONFIDENCE, R.WEAK, R.FITTED) == pytest.approx(0.8)
+    assert relevel_confidence(0.8 * WEAK_LIQUID_CONFIDENCE, R.WEAK, R.WEAK) == pytest.approx(0.8 * WEAK_LIQUID_CONFIDENCE)
+    assert relevel_confidence(0.8, R.NOT_SEEN, R.NOT_SEEN) == 0.8
+    assert relevel_confidence(0.8 * WEAK_LIQUID_CONFIDENCE, R.WEAK, R.NOT_SEEN) == pytest.approx(0.8)
 
 
 def test_no_line_means_no_level_not_the_keypoints_guess():
