@@ -133,7 +133,7 @@ def as_direction(name: str, value) -> np.ndarray:
 
 
 def as_image(name: str, value) -> np.ndarray:
-    """``value`` as an ``(H, W)`` or ``(H, W, 3)`` uint8 or float image (not copied).
+    """``value`` as an ``(H, W)`` or ``(H, W, 3)`` uint8, uint16 or float image (not copied); floats finite, in [0, 1].
 
     Examples
     --------
@@ -143,6 +143,10 @@ def as_image(name: str, value) -> np.ndarray:
     Traceback (most recent call last):
     ...
     geolevel.errors.ShapeError: `image` must be an (H, W) or (H, W, 3) array, got shape (4, 5, 4)
+    >>> as_image("image", np.full((4, 5, 3), 200.0))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `image` as float64 must hold values in [0, 1], got 200 to 200; pass uint8, or divide by 255
     """
     if not isinstance(value, np.ndarray):
         raise DTypeError(f"`{name}` must be a numpy array, got {type(value).__name__}")
@@ -152,6 +156,14 @@ def as_image(name: str, value) -> np.ndarray:
         raise DTypeError(f"`{name}` must be uint8, uint16, float32 or float64, got {value.dtype}")
     if value.shape[0] < 1 or value.shape[1] < 1:
         raise ShapeError(f"`{name}` must have at least one pixel, got shape {value.shape}")
+    if value.dtype.kind == "f":
+        # A float image is read as [0, 1] (`unit_float`): 0-255 values would all be white.
+        lo, hi = float(np.min(value)), float(np.max(value))
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise InputError(f"`{name}` must be finite, got {int(np.sum(~np.isfinite(value)))} non-finite pixel values")
+        if lo < 0.0 or hi > 1.0:
+            raise InputError(f"`{name}` as {value.dtype} must hold values in [0, 1], got {lo:g} to {hi:g}"
+                             + ("; pass uint8, or divide by 255" if hi > 1.0 else ""))
     return value
 
 

@@ -118,6 +118,16 @@ def test_as_image():
         as_image("image", np.zeros((0, 5), np.uint8))
 
 
+def test_a_float_image_must_be_finite_and_in_unit_range():
+    as_image("image", np.ones((2, 3), np.float32))
+    with pytest.raises(InputError, match=r"`image` as float32 must hold values in \[0, 1\], got 0 to 255; pass uint8, or divide by 255"):
+        as_image("image", np.array([[0.0, 255.0]], np.float32))
+    with pytest.raises(InputError, match=r"`image` as float64 must hold values in \[0, 1\], got -0.5 to 1$"):
+        as_image("image", np.array([[-0.5, 1.0]]))
+    with pytest.raises(InputError, match="`image` must be finite, got 1 non-finite pixel values"):
+        as_image("image", np.array([[0.5, np.nan]]))
+
+
 def test_choice():
     assert choice("mode", "dtld", ("strict", "dtld")) == "dtld"
     with pytest.raises(InputError, match=r"`mode` must be one of \['dtld', 'strict'\], got 'lax'"):
