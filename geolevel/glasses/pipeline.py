@@ -18,9 +18,11 @@ import time
 import numpy as np
 
 from ..camera import Camera
-from ..errors import DTypeError
+from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
+from ..validate import as_image
 from . import result as R
+from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .lifting import WEAK_LIQUID_CONFIDENCE, LiftOptions, lift_glass
 from .result import GlassEstimate, failure
@@ -161,11 +163,23 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     """
     if not isinstance(camera, Camera):
         raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    if not isinstance(plane, Plane):
+        raise DTypeError(f"`plane` must be a geolevel Plane (geolevel.pose.Plane), got {type(plane).__name__}")
+    if keypoint_model is not None and not callable(getattr(keypoint_model, "predict", None)):
+        raise DTypeError(f"`keypoint_model` must have a predict(image, bbox) method, got {type(keypoint_model).__name__}")
+    if not isinstance(refine_level, (bool, np.bool_)):
+        raise DTypeError(f"`refine_level` must be a bool, got {refine_level!r}")
+    img = as_image("image", image)
+    if img.shape[:2] != (camera.height, camera.width):
+        # The lift unprojects the keypoints with this camera: another image size puts every ray off.
+        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
     t0 = time.perf_counter()
     # The glass stands on the plane: its axis's vanishing point is the plane normal's.
     ev = keypoint_model.predict(image, bbox) if keypoint_model is not None else \
         detect_keypoints(image, bbox, keypoint_options, axis_point=camera.K @ plane.normal)
     t1 = time.perf_counter()
+    if not isinstance(ev, GlassEvidence):
+        raise DTypeError(f"`keypoint_model.predict` must return a GlassEvidence, got {type(ev).__name__}")
     if is_stemmed(ev):
         return failure(R.STEMMED, "the side lines converge into a stem: a stemmed glass is not a tapered cylinder")
     if not ev.has_keypoint[[0, 2, 3]].all():

@@ -5,6 +5,7 @@ import pytest
 from conftest import draw_liquid
 
 from geolevel import Camera
+from geolevel.errors import DTypeError, InputError
 from geolevel.glasses import result as R
 from geolevel.glasses.evidence import GlassEvidence
 from geolevel.glasses.lifting import WEAK_LIQUID_CONFIDENCE, glass_keypoints, glass_pose, lift_glass
@@ -88,3 +89,23 @@ def test_estimate_glass_refuses_an_empty_region():
     blank = np.full((480, 640, 3), 128, np.uint8)
     out = estimate_glass(blank, CAM, TABLE, [200, 100, 150, 250])
     assert out.status == R.NO_GLASS and not out.ok
+
+
+def test_estimate_glass_bad_input_names_the_parameter():
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    box = [200, 100, 150, 250]
+    with pytest.raises(InputError, match="`image` is 600x440, the camera is 640x480"):
+        estimate_glass(blank[:440, :600], CAM, TABLE, box)
+    with pytest.raises(DTypeError, match="`plane` must be a geolevel Plane"):
+        estimate_glass(blank, CAM, None, box)
+    with pytest.raises(DTypeError, match=r"`keypoint_model` must have a predict\(image, bbox\) method, got str"):
+        estimate_glass(blank, CAM, TABLE, box, keypoint_model="model.onnx")
+
+    class Wrong:
+        def predict(self, image, bbox):
+            return np.zeros((5, 2))
+
+    with pytest.raises(DTypeError, match="`keypoint_model.predict` must return a GlassEvidence, got ndarray"):
+        estimate_glass(blank, CAM, TABLE, box, keypoint_model=Wrong())
+    with pytest.raises(DTypeError, match="`refine_level` must be a bool"):
+        estimate_glass(blank, CAM, TABLE, box, refine_level="no")
