@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DatasetError, InputError, ShapeError
+from .errors import DatasetError, DTypeError, InputError, ShapeError
 from .tolerances import MIN_DEPTH_M, UNDISTORT_ITERS, UNDISTORT_TOL_PX
 from .validate import as_int, as_matrix, as_points
 
@@ -270,8 +270,12 @@ def load_camera(path) -> Camera:
 
 
 def save_camera(path, camera: Camera) -> None:
-    """Write a camera file (JSON)."""
-    Path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n")
+    """Write a camera file (JSON), creating its folder."""
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(camera.to_dict(), indent=2) + "\n")
 
 
 def distort_normalized(dist: np.ndarray, xn: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ import argparse
 import json
 import sys
 
-from .common import int_pair, table
+from .common import int_pair, table, write_text
 
 
 def squares_arg(text: str) -> tuple[int, int]:
@@ -51,6 +51,8 @@ def cmd_board(args) -> int:
     spec = _spec(args)
     img = board_image(spec, dpi=args.dpi, margin=mm_to_m(args.margin_mm))
     out = Path(args.out)
+    if not cv2.haveImageWriter(str(out)):
+        raise DatasetError(f"{out}: no image format for the extension {out.suffix!r}; use .png or .jpg")
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".png":
         ok, data = cv2.imencode(".png", img)
@@ -119,9 +121,7 @@ def cmd_calibrate_camera(args) -> int:
 
 
 def _write_json(path, data) -> None:
-    from pathlib import Path
-
-    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+    write_text(path, json.dumps(data, indent=2))
 
 
 def _register_calibrate_camera(group) -> None:

@@ -41,18 +41,28 @@ def cmd_containers(args) -> int:
     return 0
 
 
+#: Most rows of the `volume` table: a finer table than 0.01 % steps is not read by anyone.
+MAX_VOLUME_STEPS = 10000
+
+
 def cmd_volume(args) -> int:
     """Height-to-volume table of one container (upright, or for a given up in its frame)."""
     import numpy as np
 
     from .. import catalog
+    from ..errors import InputError
 
+    if not 1 <= args.steps <= MAX_VOLUME_STEPS:
+        raise InputError(f"--steps must be 1 to {MAX_VOLUME_STEPS}, got {args.steps}")
     c = catalog.load(args.container)
     up = tuple(args.up) if args.up else (0.0, 0.0, 1.0)
     hmax = c.max_height(up)
+    cap = c.capacity(up)
+    if not cap > 0:
+        raise InputError(f"--up {' '.join(f'{v:g}' for v in up)}: held that way, {c.name} holds no liquid (its opening reaches "
+                         "down to its lowest point)")
     heights = np.linspace(0.0, hmax, args.steps + 1)
     rows = [["height_mm", "volume_ml", "fill_%"]]
-    cap = c.capacity(up)
     for h in heights:
         v = c.volume(h, up)
         rows.append([f"{h * 1e3:.2f}", f"{v * 1e6:.2f}", f"{100 * v / cap:.1f}"])

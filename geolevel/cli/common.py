@@ -7,6 +7,15 @@ import sys
 import time
 
 
+def write_text(path, text: str) -> None:
+    """Write ``text`` and a newline to ``path``, creating its folder (as the image outputs do)."""
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text + "\n")
+
+
 def table(rows: list[list[str]]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)

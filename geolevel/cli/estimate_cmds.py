@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import table
+from .common import table, write_text
 
 
 def _result_dict(container, est) -> dict:
@@ -74,7 +74,7 @@ def cmd_estimate(args) -> int:
         out["plane"] = {"normal": plane.normal.tolist(), "offset_mm": plane.offset * 1e3}
     text = json.dumps(out, indent=1)
     if args.json:
-        Path(args.json).write_text(text + "\n")
+        write_text(args.json, text)
     else:
         print(text)
     if args.overlay:
@@ -150,8 +150,7 @@ def cmd_eval(args) -> int:
     results = {"dataset": str(args.dataset), "split": args.split, "pose_source": args.pose,
                "instances": run.instances, "metrics": run.metrics}
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(results, indent=1, default=float) + "\n")
+        write_text(args.json, json.dumps(results, indent=1, default=float))
     plots = {}
     if args.report:
         from ..dataset.files import write_rgb

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
-from .common import table
+from .common import table, write_text
 
 
 def cmd_calibrate_fill(args) -> int:
@@ -47,8 +46,7 @@ def cmd_calibrate_fill(args) -> int:
     path = catalog.save(spec, args.out)
     print(f"entry written: {path}")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({**s, "entry": str(path)}, indent=1) + "\n")
+        write_text(args.json, json.dumps({**s, "entry": str(path)}, indent=1))
     return 0
 
 

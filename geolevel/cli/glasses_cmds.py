@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
+
+from .common import write_text
 
 
 def glass_dict(est, bbox) -> dict:
@@ -62,7 +63,7 @@ def _write_results(args, results) -> None:
     """The JSON of the glasses found: to ``--json``, else to stdout."""
     text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
     if args.json:
-        Path(args.json).write_text(text + "\n")
+        write_text(args.json, text)
     else:
         print(text)
 
@@ -77,6 +78,9 @@ def cmd_glasses(args) -> int:
 
     camera = load_camera(args.camera)
     image = read_rgb(args.image)
+    if image.shape[:2] != (camera.height, camera.width):
+        raise InputError(f"the image {args.image} is {image.shape[1]}x{image.shape[0]}, the camera {args.camera} is "
+                         f"{camera.width}x{camera.height}")
     if not args.box:
         raise InputError("give each glass's region with --box X Y W H (a detector can supply them: geolevel.detect)")
     from .pose_args import support_plane
@@ -87,32 +91,35 @@ def cmd_glasses(args) -> int:
         from ..glasses.onnx_keypoints import OnnxKeypointModel
 
         model = OnnxKeypointModel(args.keypoint_model)
-    results, ests = [], []
+    results, marks = [], []
     if plane is None:
         from ..glasses.keypoints import detect_keypoints
 
         for box in args.box:
             ev = model.predict(image, box) if model is not None else detect_keypoints(image, box)
-            results.append(image_only_dict(ev, box))
-        _write_results(args, results)
-        return 0
-    for box in args.box:
-        est = estimate_glass(image, camera, plane, box, keypoint_model=model)
-        ests.append(est)
-        results.append(glass_dict(est, box))
+            res = image_only_dict(ev, box)
+            results.append(res)
+            frac = res["height_fraction_outer"]
+            marks.append((box, ev.keypoints, res["status"] == "image_only",
+                          f"fill {100 * frac:.0f} % of the height" if frac is not None else res["status"]))
+    else:
+        for box in args.box:
+            est = estimate_glass(image, camera, plane, box, keypoint_model=model)
+            results.append(glass_dict(est, box))
+            label = f"r {est.radius * 1e3:.0f} h {est.height * 1e3:.0f} mm {est.volume * 1e6:.0f} mL" if est.ok and est.volume is not None else est.status
+            marks.append((box, est.keypoints if est.ok else est.observed_keypoints, est.ok, label))
     _write_results(args, results)
     if args.overlay:
         img = image
-        for est, box in zip(ests, args.box):
-            x, y, w, h = box
+        for (x, y, w, h), kp, ok, label in marks:
             img = overlay.draw_polyline(img, np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h], [x, y]], float),
-                                        overlay.GREEN if est.ok else (255, 0, 0), thickness=1)
-            kp = est.keypoints if est.ok else est.observed_keypoints
+                                        overlay.GREEN if ok else (255, 0, 0), thickness=1)
             for p in kp[np.all(np.isfinite(kp), axis=1)]:
                 img = overlay.draw_polyline(img, np.array([p - [3, 0], p + [3, 0]]), overlay.GREEN, thickness=2)
-            label = f"r {est.radius * 1e3:.0f} h {est.height * 1e3:.0f} mm {est.volume * 1e6:.0f} mL" if est.ok and est.volume is not None else est.status
             img = overlay.draw_text(img, label, np.array([x, max(10.0, y - 6)]))
         write_rgb(args.overlay, img)
+    if plane is None:
+        return 0
     for r in results:
         print(f"glass {r['bbox']}: {r['status']}" + (f" r {r['radius_mm']:.1f} mm h {r['height_mm']:.1f} mm" if r["status"] == "ok" else f" ({r['reason']})"),
               file=sys.stderr)

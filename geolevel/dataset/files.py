@@ -45,6 +45,8 @@ def write_rgb(path, rgb: np.ndarray) -> None:
     import cv2
 
     path = Path(path)
+    if not cv2.haveImageWriter(str(path)):
+        raise DatasetError(f"{path}: no image format for the extension {path.suffix!r}; use .png or .jpg")
     path.parent.mkdir(parents=True, exist_ok=True)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise DatasetError(f"{path}: rgb must be an (H, W, 3) uint8 array, got {rgb.dtype} {rgb.shape}")

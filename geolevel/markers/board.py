@@ -188,6 +188,10 @@ def _check_spec(spec) -> BoardSpec:
     return spec
 
 
+#: Largest board image (pixels): an A0 sheet at 600 dpi is ~0.6 Gpx; more is a unit mistake, not a print.
+MAX_BOARD_PIXELS = 1e9
+
+
 def board_image(spec: BoardSpec, *, dpi: float | None = None, px_per_mm: float | None = None, square_px: int | None = None,
                 margin: float = 0.01) -> np.ndarray:
     """A printable image of the board: black on white, the squares a whole number of pixels.
@@ -247,6 +251,9 @@ def board_image(spec: BoardSpec, *, dpi: float | None = None, px_per_mm: float |
         raise InputError(f"the resolution gives markers of {marker_px:.1f} px, fewer than their {bits} cells: "
                          "raise `dpi`, `px_per_mm` or `square_px`")
     size = (spec.squares_x * s + 2 * margin_px, spec.squares_y * s + 2 * margin_px)
+    if size[0] * size[1] > MAX_BOARD_PIXELS:
+        raise InputError(f"the resolution gives a {size[0]}x{size[1]} px board, over {MAX_BOARD_PIXELS / 1e6:g} Mpx: "
+                         "lower `dpi`, `px_per_mm` or `square_px`")
     return _cv_board(spec).generateImage(size, marginSize=margin_px, borderBits=1)
 
 

@@ -32,6 +32,23 @@ def test_volume_table(capsys):
     assert len(lines) == 2 + 5 and lines[-1].split()[-1] == "100.0"
 
 
+def test_volume_refuses_bad_steps_and_an_up_that_holds_nothing(capsys):
+    assert main(["volume", "beaker-250ml", "--steps", "-3"]) == 2
+    assert "--steps must be 1 to 10000, got -3" in capsys.readouterr().err
+    assert main(["volume", "beaker-250ml", "--up", "0", "0", "-1"]) == 2
+    assert "holds no liquid" in capsys.readouterr().err
+
+
+def test_json_outputs_create_their_folder_and_images_need_a_known_extension(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper" / "cam.json"
+    assert main(["board", "--out", str(tmp_path / "b.xyz"), "--squares", "7x5", "--square-mm", "30", "--marker-mm", "22"]) == 2
+    assert "no image format for the extension '.xyz'" in capsys.readouterr().err
+    from geolevel import Camera
+
+    save_camera(out, Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480))
+    assert out.is_file()
+
+
 def test_unknown_container_is_a_clear_error(capsys):
     assert main(["volume", "no-such-thing"]) == 2
     assert "no container 'no-such-thing'" in capsys.readouterr().err
