@@ -48,7 +48,7 @@ from ..container.model import Container
 from ..container.spec import VOLUME_TABLE_KEY, from_spec, volume_table_entry
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import InputError
-from ..tolerances import FILL_MAX_TILT_RAD
+from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M
 from ..validate import as_direction, as_scalar
 
 #: The parameters a fill calibration can fit, in this order.
@@ -478,7 +478,9 @@ def expected_level(container: Container, volume: float, options: FillCalibration
     opt = options or FillCalibrationOptions()
     dims = _dims_m(container)
     closed = bool(container.spec.get("closed", False))
-    v = min(as_scalar("volume", volume, nonnegative=True), container.capacity())
+    # More than the cavity holds is evidence of a too-thick wall (the level sits at the brim);
+    # more than the outside encloses is a unit mistake or the wrong entry.
+    v = min(_check_volume(container, volume, opt.volume_sigma), container.capacity())
     h = container.height_for_volume(v)
     z = container.inner_bottom() + h
     area = max(_area(container, dims, closed, z), 1e-12)
@@ -509,13 +511,17 @@ def level_on_axis(container: Container, height: float, up_in_container) -> float
     0.034
     """
     u = as_direction("up_in_container", up_in_container)
+    h = as_scalar("height", height, nonnegative=True)
+    hmax = container.max_height(u)
+    if h > hmax + HEIGHT_XTOL_M:
+        raise InputError(f"`height` {h * 1e3:.2f} mm is above the brim of {container.name!r} ({hmax * 1e3:.2f} mm for this up)")
     tilt = float(np.arccos(np.clip(u[2], -1.0, 1.0)))
     if tilt > FILL_MAX_TILT_RAD:
         raise InputError(
             f"`up_in_container` is {np.degrees(tilt):.1f} deg from the container's axis: fill calibration needs the "
             f"container upright (within {np.degrees(FILL_MAX_TILT_RAD):.1f} deg)"
         )
-    _, offset = container.liquid_plane(height, u)
+    _, offset = container.liquid_plane(h, u)
     return float(offset / u[2])
 
 
@@ -611,12 +617,18 @@ def check_volumes(container: Container, images, volume_sigma: float) -> None:
         ...
     geolevel.errors.InputError: b.png: `volume` 400.0 mL is more than the entry 'b' encloses even with no wall (365.6 mL outer volume)
     """
-    outer = float(container.outer.volume) if hasattr(container.outer, "volume") else container.capacity()
     for item in images:
-        as_scalar(f"{item.name}: volume", item.volume, nonnegative=True)
-        if item.volume > outer * (1 + 3 * volume_sigma):
-            raise InputError(f"{item.name}: `volume` {item.volume * ML_PER_M3:.1f} mL is more than the entry "
-                             f"{container.name!r} encloses even with no wall ({outer * ML_PER_M3:.1f} mL outer volume)")
+        _check_volume(container, item.volume, volume_sigma, f"{item.name}: ")
+
+
+def _check_volume(container: Container, volume, volume_sigma: float, where: str = "") -> float:
+    """``volume`` (m^3) if this outside could hold it (`check_volumes`), else an error starting with ``where``."""
+    v = as_scalar(f"{where}volume", volume, nonnegative=True)
+    outer = float(container.outer.volume) if hasattr(container.outer, "volume") else container.capacity()
+    if v > outer * (1 + 3 * volume_sigma):
+        raise InputError(f"{where}`volume` {v * ML_PER_M3:.1f} mL is more than the entry "
+                         f"{container.name!r} encloses even with no wall ({outer * ML_PER_M3:.1f} mL outer volume)")
+    return v
 
 
 def calibrate_fill(container: Container, images, options: FillCalibrationOptions | None = None,

@@ -14,6 +14,7 @@ from geolevel.calibrate.fill import (
     FillSample,
     calibrate_fill,
     check_consistent,
+    expected_level,
     fit_fill,
     level_on_axis,
 )
@@ -134,6 +135,16 @@ def test_level_on_axis_refuses_a_tilted_container():
     assert level_on_axis(c, 0.03, [0, 0, 1]) == pytest.approx(0.034)
     with pytest.raises(InputError, match="upright"):
         level_on_axis(c, 0.03, [np.sin(0.2), 0, np.cos(0.2)])
+
+
+def test_volumes_and_heights_no_entry_could_hold_are_refused():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    # Over the cavity but inside the outside: a too-thick wall's evidence, at the brim.
+    assert expected_level(c, 1.01 * c.capacity())[0] == pytest.approx(c.max_height())
+    with pytest.raises(InputError, match="`volume` 100000000.0 mL is more than the entry 'b' encloses"):
+        expected_level(c, 100.0)  # mL passed as m^3
+    with pytest.raises(InputError, match="`height` 5000.00 mm is above the brim of 'b'"):
+        level_on_axis(c, 5.0, [0, 0, 1])
 
 
 def test_fit_fill_leaves_its_inputs_alone():
