@@ -145,7 +145,7 @@ def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     Raises
     ------
     CatalogError
-        ``overwrite`` is false and the file exists.
+        ``overwrite`` is false and the file exists, or the name is not a plain file name.
 
     Examples
     --------
@@ -158,10 +158,19 @@ def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     Traceback (most recent call last):
     ...
     geolevel.errors.CatalogError: .../jar.json already exists; pass overwrite=True (--force) to replace it
+    >>> save({**spec, "name": "../jar"}, folder)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.CatalogError: `name` '../jar' must be a plain file name (no path separators, not starting with '.') to be saved in a catalog folder
     """
     folder = Path(folder) if folder is not None else user_dir()
     from_spec(container_spec, base_dir=folder)  # refuse to write an entry that does not build
-    path = folder / f"{container_spec['name']}.json"
+    name = container_spec["name"]
+    # The name becomes the file's: a path in it would write outside the catalog folder.
+    if any(ch in name for ch in ("/", "\\", "\0")) or name.startswith(".") or Path(name).is_absolute():
+        raise CatalogError(f"`name` {name!r} must be a plain file name (no path separators, not starting with '.') "
+                           "to be saved in a catalog folder")
+    path = folder / f"{name}.json"
     if path.exists() and not overwrite:
         raise CatalogError(f"{path} already exists; pass overwrite=True (--force) to replace it")
     folder.mkdir(parents=True, exist_ok=True)
