@@ -11,6 +11,12 @@ from ..validate import as_int, as_scalar
 
 #: Widest band (px) around the container's own edges that `EstimatorOptions.structure_px` may ignore.
 MAX_STRUCTURE_PX = 50.0
+#: Narrowest `BezierOptions.search_px`: the edge profile is sampled every 0.5 px and its peak
+#: needs a sample on each side of the line (3 samples).
+MIN_BEZIER_SEARCH_PX = 0.5
+#: Widest `BezierOptions.search_px`: a wider band reaches the rim and bottom edges, and its cost
+#: (samples per curve point) grows with it.
+MAX_BEZIER_SEARCH_PX = 50.0
 
 
 @dataclass(frozen=True)
@@ -20,16 +26,32 @@ class BezierOptions:
     Attributes
     ----------
     search_px : float
-        Edge points are searched this far (px) on each side of the geometric contact line (4).
+        Edge points are searched this far (px) on each side of the geometric contact line (4);
+        `MIN_BEZIER_SEARCH_PX` to `MAX_BEZIER_SEARCH_PX`.
     threshold_px : float
-        RANSAC inlier distance (px) (1.5).
+        RANSAC inlier distance (px) (1.5); > 0.
     max_trials : int
-        RANSAC trials (12: with 70 % inliers, 96 % chance of a clean sample).
+        RANSAC trials (12: with 70 % inliers, 96 % chance of a clean sample); >= 1.
+
+    Examples
+    --------
+    >>> BezierOptions(search_px=6).search_px
+    6
+    >>> BezierOptions(search_px=0)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `search_px` must be 0.5 to 50 px, got 0
     """
 
     search_px: float = 4.0
     threshold_px: float = 1.5
     max_trials: int = 12
+
+    def __post_init__(self):
+        if not MIN_BEZIER_SEARCH_PX <= as_scalar("search_px", self.search_px) <= MAX_BEZIER_SEARCH_PX:
+            raise InputError(f"`search_px` must be {MIN_BEZIER_SEARCH_PX:g} to {MAX_BEZIER_SEARCH_PX:g} px, got {self.search_px}")
+        as_scalar("threshold_px", self.threshold_px, positive=True)
+        as_int("max_trials", self.max_trials, minimum=1)
 
 
 @dataclass(frozen=True)
@@ -107,6 +129,7 @@ class EstimatorOptions:
         caller knows roughly where it is (a robot that dispensed a volume, a fill calibration);
         None searches the whole container (default).
     bezier : BezierOptions
+        The free-form contact line's fit (`BezierOptions()`).
     """
 
     height_step: float = 1e-3
@@ -136,6 +159,8 @@ class EstimatorOptions:
     bezier: BezierOptions = field(default_factory=BezierOptions)
 
     def __post_init__(self):
+        if not isinstance(self.bezier, BezierOptions):
+            raise DTypeError(f"`bezier` must be a BezierOptions, got {type(self.bezier).__name__}")
         for name in ("height_step", "fine_step"):
             as_scalar(name, getattr(self, name), positive=True)
         if not 8 <= as_int("generators", self.generators) <= 2048:

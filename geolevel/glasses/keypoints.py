@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import DTypeError, InputError
 from ..fitting import EllipseModel, LineModel, parabolic_peaks, ransac
 from ..validate import as_image, as_int, as_matrix, as_scalar
 from .evidence import GlassEvidence
@@ -56,18 +56,19 @@ class KeypointOptions:
     Attributes
     ----------
     side_quantile : float
-        Quantile of the gradient across a candidate side line that scores it (0.3): the
-        silhouette runs the line's whole length, a background's edges do not.
+        Quantile, in (0, 1], of the gradient across a candidate side line that scores it (0.3):
+        the silhouette runs the line's whole length, a background's edges do not.
     max_side_asymmetry : float
         Largest difference (rad) of the two side lines' angles to the glass's axis before the pair
-        is penalised (3 degrees: the rim ellipse's tilt tells the axis only under weak perspective).
+        is penalised (3 degrees: the rim ellipse's tilt tells the axis only under weak perspective);
+        in (0, pi/2].
     outer_preference : float
         Score (of a best side's 1) given up per 10 degrees of inward lean of the pair (0.25).
     min_side_inliers : float
-        Share of a side line's snapped edge points that must sit on the fitted line (0.3).
+        Share, in (0, 1], of a side line's snapped edge points that must sit on the fitted line (0.3).
     stem_ratio : float
-        A glass whose side lines, extended, are closer than this share of the rim width at the
-        box's bottom is stemmed (0.25): a tumbler's base is more than half its rim.
+        A glass whose side lines, extended, are closer than this share (in (0, 1)) of the rim
+        width at the box's bottom is stemmed (0.25): a tumbler's base is more than half its rim.
     min_liquid_snr : float
         The liquid arc's gradient over the median of the candidates' (2.0); below it: no liquid seen.
     rng : int
@@ -86,6 +87,13 @@ class KeypointOptions:
         for name in ("side_quantile", "max_side_asymmetry", "outer_preference", "min_side_inliers", "stem_ratio", "min_liquid_snr"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
         object.__setattr__(self, "rng", as_int("rng", self.rng, minimum=0))
+        for name in ("side_quantile", "min_side_inliers"):
+            if getattr(self, name) > 1.0:
+                raise InputError(f"`{name}` must be in (0, 1], got {getattr(self, name)}")
+        if self.stem_ratio >= 1.0:
+            raise InputError(f"`stem_ratio` must be in (0, 1) (a share of the rim width), got {self.stem_ratio}")
+        if self.max_side_asymmetry > math.pi / 2:
+            raise InputError(f"`max_side_asymmetry` must be in (0, pi/2] (radians), got {self.max_side_asymmetry}")
 
 
 def _grad(image):
@@ -444,6 +452,8 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_p
     (True, True)
     """
     opt = options or KeypointOptions()
+    if not isinstance(opt, KeypointOptions):
+        raise DTypeError(f"`options` must be KeypointOptions, got {type(opt).__name__}")
     img = as_image("image", image)
     b = as_matrix("bbox", bbox, (4,))
     if not (b[2] > 4 and b[3] > 4):

@@ -88,6 +88,10 @@ LM_GAIN_TOL = 1e-8
 #: Most sampled points per curve in one fit; more are thinned evenly (the cost is linear).
 MAX_RIM, MAX_BASE, MAX_SIDE, MAX_LIQUID = 48, 24, 48, 48
 
+#: Highest `LiftOptions.meniscus` (m): a meniscus climbs a wall at most sqrt(2) capillary lengths
+#: (3.8 mm for water, whose capillary length is among the longest); 10 mm leaves room for doubt.
+MAX_MENISCUS = 10e-3
+
 
 @dataclass(frozen=True)
 class LiftOptions:
@@ -104,7 +108,7 @@ class LiftOptions:
     meniscus : float
         Height (m) of the visible liquid line above the flat level (2.125 mm: where the meniscus
         of water on glass is seen, `geolevel.physics.meniscus_seen`); set 0 for liquids that do
-        not wet glass.
+        not wet glass. At most `MAX_MENISCUS`.
     robust_scale_px : float
         Pseudo-Huber scale (px), 2: residuals beyond it count linearly.
     pixel_sigma : float
@@ -114,19 +118,22 @@ class LiftOptions:
     max_taper_std : float
         Largest taper uncertainty (rad) for it to count as identified, 2 degrees.
     taper_prior : float
-        The taper (rad) the fit is held near when it is not identified: SPILL's 3 degrees.
+        The taper (rad) the fit is held near when it is not identified: SPILL's 3 degrees;
+        within ``taper_range``.
     taper_prior_std : float
         Width (rad) of that prior, 1 degree.
     max_rms_px : float
         RMS reprojection error (px) above which the tapered cylinder does not explain the
         evidence (a stemmed glass, a glass lying down): 6.
     radius_range, height_range : (float, float)
-        Plausible outer rim radius and height (m) of a drinking glass: 15-90 mm, 30-300 mm.
+        Plausible outer rim radius and height (m) of a drinking glass: 15-90 mm, 30-300 mm;
+        ``0 < low < high``.
     taper_range : (float, float)
-        Plausible taper (rad): -6 to 25 degrees.
+        Plausible taper (rad): -6 to 25 degrees; ``-pi/2 < low < high < pi/2`` (at pi/2 the
+        wall would lie flat).
     max_axis_angle : float
         Largest angle (rad) between the image of the plane's normal and the base-to-rim
-        direction for the glass to count as upright, 20 degrees.
+        direction for the glass to count as upright, 20 degrees; in (0, pi] (pi: any).
     iterations : int
         Levenberg-Marquardt iterations at most, 40.
     solver : {"gauss-newton", "ipopt"}
@@ -156,11 +163,26 @@ class LiftOptions:
         object.__setattr__(self, "meniscus", as_scalar("meniscus", self.meniscus, nonnegative=True))
         object.__setattr__(self, "taper_prior", as_scalar("taper_prior", self.taper_prior))
         object.__setattr__(self, "iterations", as_int("iterations", self.iterations, minimum=1))
-        for name in ("radius_range", "height_range", "taper_range"):
-            lo, hi = (as_scalar(name, v) for v in getattr(self, name))
-            if not lo < hi:
-                raise InputError(f"`{name}` must be (low, high) with low < high, got {getattr(self, name)}")
+        if self.meniscus > MAX_MENISCUS:
+            raise InputError(f"`meniscus` must be at most {MAX_MENISCUS:g} m (a meniscus climbs a few mm), got {self.meniscus}")
+        if self.max_axis_angle > math.pi:
+            raise InputError(f"`max_axis_angle` must be in (0, pi] (radians), got {self.max_axis_angle}")
+        for name, lowest, highest in (("radius_range", 0.0, math.inf), ("height_range", 0.0, math.inf),
+                                      ("taper_range", -math.pi / 2, math.pi / 2)):
+            value = getattr(self, name)
+            try:
+                pair = () if isinstance(value, (str, bytes)) else tuple(value)
+            except TypeError:
+                pair = ()
+            if len(pair) != 2:
+                raise InputError(f"`{name}` must be a (low, high) pair, got {value!r}")
+            lo, hi = (as_scalar(name, v) for v in pair)
+            if not lowest < lo < hi < highest:
+                bounds = "0 < low < high" if lowest == 0 else "-pi/2 < low < high < pi/2 (radians)"
+                raise InputError(f"`{name}` must be (low, high) with {bounds}, got {value!r}")
             object.__setattr__(self, name, (lo, hi))
+        if not self.taper_range[0] <= self.taper_prior <= self.taper_range[1]:
+            raise InputError(f"`taper_prior` must be within `taper_range` {self.taper_range}, got {self.taper_prior}")
         choice("solver", self.solver, SOLVERS)
 
 

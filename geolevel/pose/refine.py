@@ -52,6 +52,7 @@ True
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,6 +87,9 @@ _PER_UNIT = np.array([1e3, 1e3, 180.0 / np.pi])
 _SETTLED = 0.05
 #: Model points that score a grid candidate (evenly picked along the outline and loops).
 _GRID_POINTS = 64
+#: Most cells (positions x yaws) of the grid search: its memory and time grow with them (the
+#: default grid has 9 x 9 x 5 = 405); 20000 in one yaw peaks at about 200 MB per container.
+MAX_GRID_CELLS = 20000
 
 
 @dataclass(frozen=True)
@@ -98,7 +102,7 @@ class RefineOptions:
         How far (m) ``x`` and ``y`` may move from the initial guess (25 mm: a detection box or
         a user's click is within 1-2 cm; the fit is bounded to this box).
     search_yaw : float
-        How far (rad) ``yaw`` may turn (15 degrees).
+        How far (rad) ``yaw`` may turn (15 degrees); at most pi.
     grid_search : bool
         Start with a grid search on the coarse scale (True): widens the basin beyond the
         coarse edges' reach, which a textured table limits to a few pixels.
@@ -106,7 +110,10 @@ class RefineOptions:
         Grid spacing (m) of ``x`` and ``y`` (6 mm: 4-8 coarse pixels at 0.5-1 m, inside the
         truncated distances' reach).
     grid_yaw_step : float
-        Grid spacing (rad) of yaw (7.5 degrees).
+        Grid spacing (rad) of yaw (7.5 degrees). The grid these four imply,
+        ``(2 floor(search_radius / grid_step) + 1)^2`` positions times
+        ``2 floor(search_yaw / grid_yaw_step) + 1`` yaws, has at most `MAX_GRID_CELLS` cells
+        (checked also with ``grid_search`` off, so that switching it on cannot fail).
     bins : int
         Edge orientation bins over 180 degrees (6: each model point accepts edges within
         about +-30-45 degrees of its own orientation).
@@ -140,7 +147,7 @@ class RefineOptions:
     inlier_px : float
         A point within this distance (px) of an edge of its orientation is an inlier (2).
     min_points : int
-        Fewest visible model points (20); fewer: "occluded" or "out_of_view".
+        Fewest visible model points (20), at most ``max_points``; fewer: "occluded" or "out_of_view".
     min_inlier_fraction : float
         Fewest inliers (weighted share) for a fit to count (0.5).
     min_support : float
@@ -216,6 +223,17 @@ class RefineOptions:
         as_int("max_iterations", self.max_iterations, minimum=1)
         as_int("min_points", self.min_points, minimum=3)
         as_int("segments", self.segments, minimum=8)
+        if self.min_points > self.max_points:
+            raise InputError(f"`min_points` must be <= `max_points`, got {self.min_points} > {self.max_points}")
+        if self.search_yaw > math.pi:
+            raise InputError(f"`search_yaw` must be at most pi (a half turn each way), got {self.search_yaw}")
+        # The grid as `_grid_search` builds it, in floats: a tiny step gives inf, not a huge int.
+        side = 2.0 * float(np.floor(self.search_radius / self.grid_step)) + 1.0
+        yaws = 2.0 * float(np.floor(self.search_yaw / self.grid_yaw_step)) + 1.0
+        if not side * side * yaws <= MAX_GRID_CELLS:
+            raise InputError(f"`search_radius` / `grid_step` and `search_yaw` / `grid_yaw_step` must give a grid of at most "
+                             f"{MAX_GRID_CELLS} cells, got {side:.4g} x {side:.4g} positions x {yaws:.4g} yaws "
+                             f"= {side * side * yaws:.4g}")
         if not self.coarse_scale <= self.fine_scale <= 1.0:
             raise InputError(f"`coarse_scale` <= `fine_scale` <= 1 needed, got {self.coarse_scale} and {self.fine_scale}")
         if self.canny_low > self.canny_high:

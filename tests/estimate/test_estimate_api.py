@@ -7,7 +7,7 @@ from conftest import draw_liquid
 from geolevel import Camera
 from geolevel.container import cylinder
 from geolevel.errors import DTypeError, InputError
-from geolevel.estimate import EstimatorOptions, estimate_level, estimate_levels
+from geolevel.estimate import BezierOptions, EstimatorOptions, estimate_level, estimate_levels
 from geolevel.transforms import invert, look_at
 
 CAM = Camera.from_intrinsics(700, 700, 319.5, 239.5, 640, 480)
@@ -135,6 +135,26 @@ def test_options_validation():
 def test_option_errors_name_the_option(kw, match):
     with pytest.raises((InputError, DTypeError), match=match):
         EstimatorOptions(**kw)
+
+
+@pytest.mark.parametrize("kw, err, match", [({"search_px": -4}, InputError, "`search_px` must be 0.5 to 50 px, got -4"),
+                                            ({"search_px": 0}, InputError, "`search_px` must be 0.5 to 50"),
+                                            ({"search_px": 1e6}, InputError, "`search_px` must be 0.5 to 50"),
+                                            ({"search_px": "4"}, DTypeError, "`search_px` must be a real number"),
+                                            ({"search_px": float("nan")}, InputError, "`search_px` must be finite"),
+                                            ({"threshold_px": 0.0}, InputError, "`threshold_px` must be > 0"),
+                                            ({"max_trials": 2.5}, DTypeError, "`max_trials` must be an integer"),
+                                            ({"max_trials": 0}, InputError, "`max_trials` must be >= 1"),
+                                            ({"max_trials": -5}, InputError, "`max_trials` must be >= 1")])
+def test_bezier_options_are_validated(kw, err, match):
+    with pytest.raises(err, match=match):
+        BezierOptions(**kw)
+
+
+def test_bezier_must_be_bezier_options():
+    assert EstimatorOptions(bezier=BezierOptions(search_px=0.5, max_trials=1)).bezier.search_px == 0.5
+    with pytest.raises(DTypeError, match="`bezier` must be a BezierOptions, got str"):
+        EstimatorOptions(bezier="x")
 
 
 def test_numpy_scalars_are_options_too():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from geolevel import Camera
-from geolevel.errors import InputError
+from geolevel.errors import DTypeError, InputError
 from geolevel.glasses import KeypointOptions, detect_keypoints, is_stemmed
 from geolevel.glasses.lifting import glass_keypoints, glass_pose
 from geolevel.glasses.model import outline_points
@@ -85,6 +85,21 @@ def test_blank_and_invalid_boxes():
         detect_keypoints(np.zeros((50, 50), np.uint8), [0, 0, 3, 3])
     with pytest.raises(InputError, match="side_quantile"):
         KeypointOptions(side_quantile=-1.0)
+
+
+@pytest.mark.parametrize("kw, match", [({"side_quantile": 2.0}, r"`side_quantile` must be in \(0, 1\], got 2.0"),
+                                       ({"min_side_inliers": 1.5}, r"`min_side_inliers` must be in \(0, 1\]"),
+                                       ({"stem_ratio": 1.0}, r"`stem_ratio` must be in \(0, 1\)"),
+                                       ({"max_side_asymmetry": 2.0}, r"`max_side_asymmetry` must be in \(0, pi/2\]")])
+def test_keypoint_options_ranges(kw, match):
+    with pytest.raises(InputError, match=match):
+        KeypointOptions(**kw)
+
+
+def test_options_must_be_keypoint_options():
+    assert KeypointOptions(side_quantile=1.0).side_quantile == 1.0
+    with pytest.raises(DTypeError, match="`options` must be KeypointOptions, got dict"):
+        detect_keypoints(np.zeros((50, 50), np.uint8), [5, 5, 30, 30], options={"rng": 1})
 
 
 def test_a_bad_axis_point_is_named():

@@ -139,3 +139,24 @@ def test_invalid_arguments_raise():
         LiftOptions(solver="lbfgs")
     with pytest.raises(InputError, match="wall"):
         LiftOptions(wall=-1.0)
+
+
+@pytest.mark.parametrize("kw, match", [({"radius_range": (0, 0.09)}, r"`radius_range` must be \(low, high\) with 0 < low < high"),
+                                       ({"radius_range": (-0.01, 0.09)}, "`radius_range` must be .* 0 < low < high"),
+                                       ({"radius_range": (0.05, 0.01)}, "`radius_range` must be .* 0 < low < high"),
+                                       ({"height_range": (-1, 0.3)}, "`height_range` must be .* 0 < low < high"),
+                                       ({"radius_range": (0.01,)}, r"`radius_range` must be a \(low, high\) pair"),
+                                       ({"height_range": 0.1}, r"`height_range` must be a \(low, high\) pair"),
+                                       ({"radius_range": (0.01, float("inf"))}, "`radius_range` must be finite"),
+                                       ({"taper_range": (0.0, 2.0)}, "`taper_range` must be .* -pi/2 < low < high < pi/2"),
+                                       ({"taper_prior": -0.5}, "`taper_prior` must be within `taper_range`"),
+                                       ({"max_axis_angle": 10}, r"`max_axis_angle` must be in \(0, pi\]"),
+                                       ({"meniscus": 0.5}, "`meniscus` must be at most 0.01 m")])
+def test_lift_options_ranges_are_validated(kw, match):
+    with pytest.raises(InputError, match=match):
+        LiftOptions(**kw)
+
+
+def test_lift_ranges_may_be_lists():
+    opt = LiftOptions(radius_range=[0.01, 0.05], max_axis_angle=math.pi, meniscus=0.0)
+    assert opt.radius_range == (0.01, 0.05)

@@ -189,6 +189,21 @@ def test_options_are_validated():
         RefineOptions(support_margin=-0.1)
 
 
+@pytest.mark.parametrize("kw", [{"search_radius": 10.0}, {"grid_step": 1e-9}, {"grid_step": 5e-324}, {"grid_yaw_step": 1e-12}])
+def test_the_search_grid_is_bounded(kw):
+    with pytest.raises(InputError, match="must give a grid of at most 20000 cells, got"):
+        RefineOptions(**kw)
+
+
+def test_search_yaw_and_point_counts_are_consistent():
+    assert RefineOptions(search_radius=0.05, grid_step=0.002).search_radius == 0.05  # 51 x 51 x 5 cells
+    assert RefineOptions(search_yaw=np.pi).search_yaw == np.pi  # 9 x 9 x 49
+    with pytest.raises(InputError, match="`search_yaw` must be at most pi"):
+        RefineOptions(search_yaw=4.0)
+    with pytest.raises(InputError, match="`min_points` must be <= `max_points`, got 20 > 14"):
+        RefineOptions(max_points=14)
+
+
 def test_edge_evidence_shapes_and_roi():
     img = np.zeros((48, 64), np.uint8)
     img[:, 30:] = 200
