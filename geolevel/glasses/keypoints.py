@@ -458,6 +458,9 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_p
     b = as_matrix("bbox", bbox, (4,))
     if not (b[2] > 4 and b[3] > 4):
         raise InputError(f"`bbox` must be at least 5x5 px, got {b.tolist()}")
+    H, W = img.shape[:2]
+    if not (b[0] < W - 4 and b[1] < H - 4 and b[0] + b[2] > 4 and b[1] + b[3] > 4):
+        raise InputError(f"`bbox` [x, y, w, h] must overlap the {W}x{H} image by 5x5 px at least, got {b.tolist()}")
     x0, y0, w, h = b
     nothing = GlassEvidence(np.full((5, 2), np.nan), bbox=b, score=0.0)
     crop = _Crop(img, b)

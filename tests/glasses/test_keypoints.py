@@ -102,6 +102,14 @@ def test_options_must_be_keypoint_options():
         detect_keypoints(np.zeros((50, 50), np.uint8), [5, 5, 30, 30], options={"rng": 1})
 
 
+def test_a_box_off_the_image_is_named():
+    img = np.zeros((480, 640, 3), np.uint8)
+    for bad in ([1000, 100, 50, 50], [100, 1000, 50, 50], [-60, 100, 50, 50], [636, 100, 50, 50]):
+        with pytest.raises(InputError, match=r"`bbox` \[x, y, w, h\] must overlap the 640x480 image"):
+            detect_keypoints(img, bad)
+    assert detect_keypoints(img, [620, 100, 50, 50]).score == 0.0  # partly inside: searched, nothing there
+
+
 def test_a_bad_axis_point_is_named():
     img, box, _ = _drawn(0.0, 0.42, 0.5)
     for bad in ([0.0, 0.0, 0.0], [1.0, np.nan, 1.0], [1.0, 2.0]):
