@@ -23,35 +23,103 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .validate import choice
+from .errors import DTypeError, InputError, ShapeError
+from .validate import _as_float_array, as_int, as_points, as_scalar, choice
 
 #: CL-IoU line width (px) at 1280 px image width, as in the DTLD evaluation code.
 CL_WIDTH_PX_AT_1280 = 30.0
 #: Points of the resampled lines.
 CL_POINTS = 20
 THRESHOLDS = tuple(round(0.5 + 0.05 * k, 2) for k in range(10))
+#: OpenCV's largest line thickness (``MAX_THICKNESS`` in imgproc/drawing.cpp).
+_MAX_THICKNESS = 32767
+#: Largest |coordinate| (px) of a line: drawn points are int32 for OpenCV, with room for the spline's overshoot.
+_MAX_COORD_PX = 2.0**30
+
+
+def _as_values(name: str, value) -> np.ndarray:
+    """``value`` as a finite 1-D float64 array, or an error naming ``name``."""
+    arr = _as_float_array(name, value)
+    if arr.ndim != 1:
+        raise ShapeError(f"`{name}` must be a 1-D array, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"`{name}` must be finite, got {int(np.sum(~np.isfinite(arr)))} non-finite values")
+    return arr
+
+
+def _as_mask(name: str, value, shape=None) -> np.ndarray:
+    """``value`` as an ``(H, W)`` bool array (nonzero = True), of ``shape`` when given."""
+    if isinstance(value, (str, bytes)):
+        raise DTypeError(f"`{name}` must be a bool or numeric (H, W) array, got {type(value).__name__}")
+    arr = np.asarray(value)
+    if not (arr.dtype == bool or np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise DTypeError(f"`{name}` must be a bool or numeric (H, W) array, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.size == 0:
+        raise ShapeError(f"`{name}` must be a non-empty (H, W) array, got shape {arr.shape}")
+    if shape is not None and arr.shape != tuple(shape):
+        raise ShapeError(f"`{name}` must have the shape of `image_shape` {tuple(shape)}, got {arr.shape}")
+    if np.issubdtype(arr.dtype, np.floating) and not np.all(np.isfinite(arr)):
+        raise InputError(f"`{name}` must be finite, got {int(np.sum(~np.isfinite(arr)))} non-finite values")
+    return arr if arr.dtype == bool else arr != 0
+
+
+def _as_image_shape(value) -> tuple[int, int]:
+    """``(H, W)`` of an ``(H, W)`` or ``(H, W, C)`` shape of positive integers."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
+        raise DTypeError(f"`image_shape` must be (H, W) or (H, W, C) of positive integers, got {type(value).__name__} {value!r}")
+    if len(value) not in (2, 3):
+        raise ShapeError(f"`image_shape` must be (H, W) or (H, W, C), got {len(value)} values {tuple(value)!r}")
+    dims = [as_int(f"image_shape[{i}]", v, minimum=1) for i, v in enumerate(value)]
+    return dims[0], dims[1]
+
+
+def _as_line(name: str, value) -> np.ndarray:
+    """``value`` as an ``(N, 2)`` float64 array; non-finite rows are allowed (`prepare_line` drops them)."""
+    p = as_points(name, value, 2, finite=False)
+    big = np.abs(p[np.isfinite(p)])
+    if np.any(big > _MAX_COORD_PX):
+        raise InputError(f"`{name}` must have coordinates within +-{_MAX_COORD_PX:.0f} px, got {big.max()}")
+    return p
 
 
 def line_width_px(image_width: int) -> float:
     """CL-IoU line width for an image of this width (30 px at 1280).
 
+    Parameters
+    ----------
+    image_width : int
+        Image width (px), >= 1.
+
     Examples
     --------
     >>> line_width_px(640)
     15.0
+    >>> line_width_px(-640)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `image_width` must be >= 1, got -640
     """
-    return CL_WIDTH_PX_AT_1280 * image_width / 1280.0
+    return CL_WIDTH_PX_AT_1280 * as_int("image_width", image_width, minimum=1) / 1280.0
 
 
 def prepare_line(xy, visible_mask=None, n: int = CL_POINTS):
     """The DTLD preprocessing of a line: restrict, sort by x, dedupe x, spline y(x) to ``n`` points.
 
     Returns None when fewer than 4 points remain (no line can be scored).
+
+    Parameters
+    ----------
+    xy : (N, 2) array, pixels
+        The line; rows with a non-finite coordinate are dropped. N may be 0.
+    visible_mask : (H, W) bool or numeric array, optional
+        Nonzero where visible; points outside it (or outside the image) are dropped.
+    n : int
+        Points of the resampled line, >= 2.
 
     Examples
     --------
@@ -60,7 +128,10 @@ def prepare_line(xy, visible_mask=None, n: int = CL_POINTS):
     """
     from scipy.interpolate import make_interp_spline
 
-    p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    p = as_points("xy", xy, 2, finite=False)
+    n = as_int("n", n, minimum=2)
+    if visible_mask is not None:
+        visible_mask = _as_mask("visible_mask", visible_mask)
     p = p[np.all(np.isfinite(p), axis=1)]
     if visible_mask is not None and len(p):
         h, w = visible_mask.shape
@@ -84,9 +155,12 @@ def _draw(line, shape, width):
     import cv2
 
     m = np.zeros(shape, dtype=np.uint8)
-    pts = np.round(line).astype(np.int32)
+    # The spline may overshoot far outside the image: keep the cast to int32 defined.
+    pts = np.clip(np.round(line), -(2.0**31), 2.0**31 - 1).astype(np.int32)
+    # OpenCV draws at least 1 px (thickness 0 is an error there, hit by images under 22 px wide).
+    thickness = min(max(int(round(width)), 1), _MAX_THICKNESS)
     for a, b in zip(pts[:-1], pts[1:]):
-        cv2.line(m, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, int(round(width)))
+        cv2.line(m, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, thickness)
     return m.astype(bool)
 
 
@@ -96,14 +170,34 @@ def cl_iou(pred_xy, gt_xy, image_shape, visible_mask=None, width=None) -> float:
     Parameters
     ----------
     pred_xy, gt_xy : (N, 2) arrays, pixels
-    image_shape : (H, W)
-    visible_mask : (H, W) bool array, optional
-        The instance's visible mask; both lines are restricted to it first.
+        N may be 0; rows with a non-finite coordinate are dropped (see `prepare_line`).
+    image_shape : (H, W) or (H, W, C) of positive integers
+    visible_mask : (H, W) bool or numeric array, optional
+        The instance's visible mask (nonzero = visible); both lines are restricted to it first.
     width : float, optional
-        Line width (px); default `line_width_px` of the image width.
+        Line width (px), > 0; default `line_width_px` of the image width. Drawn with OpenCV
+        thickness ``round(width)``, at least 1.
+
+    Examples
+    --------
+    >>> gt = np.stack([np.linspace(10, 60, 20), np.full(20, 30.0)], axis=1)
+    >>> cl_iou(gt, gt, (48, 64), visible_mask=np.ones((48, 64), np.uint8))
+    1.0
+    >>> cl_iou(gt, gt, "48x64")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `image_shape` must be (H, W) or (H, W, C) of positive integers, got str '48x64'
     """
-    h, w = int(image_shape[0]), int(image_shape[1])
-    e = line_width_px(w) if width is None else float(width)
+    h, w = _as_image_shape(image_shape)
+    if width is None:
+        e = line_width_px(w)
+    else:
+        e = as_scalar("width", width, positive=True)
+        if e > _MAX_THICKNESS:
+            raise InputError(f"`width` must be <= {_MAX_THICKNESS} px (OpenCV's largest line thickness), got {e}")
+    pred_xy, gt_xy = _as_line("pred_xy", pred_xy), _as_line("gt_xy", gt_xy)
+    if visible_mask is not None:
+        visible_mask = _as_mask("visible_mask", visible_mask, (h, w))
     p = prepare_line(pred_xy, visible_mask)
     g = prepare_line(gt_xy, visible_mask)
     if p is None or g is None:
@@ -130,13 +224,32 @@ class ContactLineScores:
 def contact_line_scores(ious, mode: str = "strict", thresholds=THRESHOLDS) -> ContactLineScores:
     """Scores from per-instance CL-IoUs; ``None`` marks an instance with no prediction.
 
+    Parameters
+    ----------
+    ious : iterable of float in [0, 1] or None
+        One CL-IoU per instance (`cl_iou`), None where there is no prediction.
+    mode : {"strict", "dtld"}
+    thresholds : non-empty iterable of distinct floats in (0, 1]
+        Hit thresholds; the dicts of the result are keyed by them (as floats).
+
     Examples
     --------
     >>> contact_line_scores([0.9, None], mode="dtld").recall[0.5]
     1.0
+    >>> contact_line_scores([0.9, 1.5])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `ious[1]` must be in [0, 1], got 1.5
     """
     choice("mode", mode, ("strict", "dtld"))
-    vals = list(ious)
+    vals = [None if v is None else _in_interval(f"ious[{i}]", v, closed=True)
+            for i, v in enumerate(_as_list("ious", ious, "CL-IoUs in [0, 1] or None"))]
+    thresholds = [_in_interval(f"thresholds[{i}]", t, closed=False)
+                  for i, t in enumerate(_as_list("thresholds", thresholds, "numbers in (0, 1]"))]
+    if not thresholds:
+        raise InputError("`thresholds` must hold at least one threshold, got none")
+    if len(set(thresholds)) != len(thresholds):
+        raise InputError(f"`thresholds` must be distinct, got {thresholds}")
     detected = [v for v in vals if v is not None]
     if mode == "dtld":
         vals = detected  # the released code skips instances without a prediction
@@ -151,16 +264,34 @@ def contact_line_scores(ious, mode: str = "strict", thresholds=THRESHOLDS) -> Co
     return ContactLineScores(P, Rc, F, float(np.mean(list(F.values()))), mean_iou, n_total, n_det, mode)
 
 
+def _as_list(name: str, value, what: str) -> list:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise DTypeError(f"`{name}` must be a sequence of {what}, got {type(value).__name__} {value!r}")
+    return list(value)
+
+
+def _in_interval(name: str, value, *, closed: bool) -> float:
+    """``value`` as a float in [0, 1] (``closed``) or (0, 1]."""
+    v = as_scalar(name, value)
+    if not (0.0 <= v <= 1.0 if closed else 0.0 < v <= 1.0):
+        raise InputError(f"`{name}` must be in {'[0, 1]' if closed else '(0, 1]'}, got {v}")
+    return v
+
+
 def mape(pred, true) -> float:
     """Mean absolute percentage error as a fraction: ``mean |p - t| / t`` (t > 0 required).
+
+    Parameters
+    ----------
+    pred, true : (N,) finite arrays of the same length
+        N = 0 gives NaN.
 
     Examples
     --------
     >>> mape([11.0, 9.0], [10.0, 10.0])
     0.1
     """
-    p = np.asarray(pred, dtype=np.float64)
-    t = np.asarray(true, dtype=np.float64)
+    p, t = _as_values("pred", pred), _as_values("true", true)
     if p.shape != t.shape:
         raise InputError(f"`pred` and `true` must have the same shape, got {p.shape} and {t.shape}")
     if np.any(t <= 0):
@@ -182,21 +313,39 @@ class ErrorStats:
 def abs_error_stats(pred, true) -> ErrorStats:
     """Statistics of ``|pred - true|`` (same units as the inputs).
 
+    Parameters
+    ----------
+    pred, true : (N,) finite arrays of the same length
+        N = 0 gives NaN statistics with ``n = 0``.
+
     Examples
     --------
     >>> abs_error_stats([1.0, 2.0, 4.0], [1.0, 1.0, 1.0]).median
     1.0
     """
-    e = np.abs(np.asarray(pred, dtype=np.float64) - np.asarray(true, dtype=np.float64))
+    p, t = _as_values("pred", pred), _as_values("true", true)
+    if p.shape != t.shape:
+        raise InputError(f"`pred` and `true` must have the same shape, got {p.shape} and {t.shape}")
+    e = np.abs(p - t)
     if e.size == 0:
         return ErrorStats(float("nan"), float("nan"), float("nan"), float("nan"), 0)
     return ErrorStats(float(np.median(e)), float(np.percentile(e, 95)), float(e.max()), float(e.mean()), int(e.size))
 
 
 def keypoint_errors(pred, true) -> np.ndarray:
-    """Per-keypoint L2 errors (px) of matching ``(N, 2)`` arrays (SPILL's keypoint metric)."""
-    p = np.asarray(pred, dtype=np.float64).reshape(-1, 2)
-    t = np.asarray(true, dtype=np.float64).reshape(-1, 2)
+    """Per-keypoint L2 errors (px) of matching ``(N, 2)`` arrays (SPILL's keypoint metric).
+
+    A NaN coordinate marks a missing keypoint and gives a NaN error; infinities are errors.
+
+    Examples
+    --------
+    >>> keypoint_errors([[0, 0], [3, 4]], [[0, 0], [0, 0]]).tolist()
+    [0.0, 5.0]
+    """
+    p, t = as_points("pred", pred, 2, finite=False), as_points("true", true, 2, finite=False)
+    for name, a in (("pred", p), ("true", t)):
+        if np.any(np.isinf(a)):
+            raise InputError(f"`{name}` must be finite or NaN (a missing keypoint), got {int(np.sum(np.isinf(a)))} infinite values")
     if p.shape != t.shape:
         raise InputError(f"`pred` and `true` must have the same number of keypoints, got {len(p)} and {len(t)}")
     return np.linalg.norm(p - t, axis=1)

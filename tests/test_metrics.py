@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from geolevel.errors import InputError
+from geolevel.errors import DTypeError, InputError, ShapeError
 from geolevel.metrics import (
     THRESHOLDS,
     abs_error_stats,
@@ -113,3 +113,112 @@ def test_keypoint_errors():
     assert e.tolist() == [0.0, 5.0]
     with pytest.raises(InputError, match="keypoints"):
         keypoint_errors([[0, 0]], [[0, 0], [1, 1]])
+
+
+def test_uint8_mask_same_as_bool():
+    # A 0/1 uint8 mask used to index rows with its values and give 0.0.
+    mask = np.zeros((720, 1280), bool)
+    mask[:, :300] = True
+    iou = cl_iou(_hline(300), _hline(304), (720, 1280), visible_mask=mask)
+    assert 0 < iou < 1
+    assert cl_iou(_hline(300), _hline(304), (720, 1280), visible_mask=mask.astype(np.uint8)) == iou
+    assert cl_iou(_hline(300), _hline(304), (720, 1280), visible_mask=mask * 255.0) == iou
+
+
+def test_image_shape_with_channels_and_tiny_image():
+    assert cl_iou(_hline(300), _hline(300), (720, 1280, 3)) == pytest.approx(1.0)
+    # Default width rounds to 0 px under 22 px wide: drawn at 1 px.
+    assert cl_iou(_hline(5, 1, 15), _hline(5, 1, 15), (10, 16)) == pytest.approx(1.0)
+
+
+def test_empty_and_nan_lines_score_zero():
+    assert cl_iou(np.zeros((0, 2)), _hline(300), (720, 1280)) == 0.0
+    assert cl_iou(np.full((20, 2), np.nan), _hline(300), (720, 1280)) == 0.0
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"visible_mask": np.ones((100, 100), bool)}, ShapeError, r"`visible_mask` must have the shape of `image_shape` \(720, 1280\)"),
+    ({"visible_mask": np.ones(1280, bool)}, ShapeError, r"`visible_mask` must be a non-empty \(H, W\)"),
+    ({"visible_mask": np.full((720, 1280), "a")}, DTypeError, "`visible_mask` must be a bool or numeric"),
+    ({"visible_mask": np.full((720, 1280), np.nan)}, InputError, "`visible_mask` must be finite"),
+    ({"image_shape": "720x1280"}, DTypeError, r"`image_shape` must be \(H, W\) or \(H, W, C\)"),
+    ({"image_shape": (720,)}, ShapeError, r"`image_shape` must be \(H, W\) or \(H, W, C\), got 1"),
+    ({"image_shape": (-720, 1280)}, InputError, r"`image_shape\[0\]` must be >= 1, got -720"),
+    ({"image_shape": (0, 0)}, InputError, r"`image_shape\[0\]` must be >= 1"),
+    ({"image_shape": (720.0, 1280)}, DTypeError, r"`image_shape\[0\]` must be an integer"),
+    ({"width": 0}, InputError, "`width` must be > 0, got 0"),
+    ({"width": -5}, InputError, "`width` must be > 0, got -5"),
+    ({"width": float("nan")}, InputError, "`width` must be finite"),
+    ({"width": 1e6}, InputError, "`width` must be <= 32767"),
+    ({"width": "30"}, DTypeError, "`width` must be a real number"),
+    ({"pred_xy": "abc"}, DTypeError, "`pred_xy` must be a numeric array"),
+    ({"gt_xy": np.zeros((4, 5))}, ShapeError, r"`gt_xy` must be an \(N, 2\) array, got shape \(4, 5\)"),
+    ({"pred_xy": _hline(300) * 1e10}, InputError, "`pred_xy` must have coordinates within"),
+])
+def test_cl_iou_bad_input(kwargs, error, match):
+    args = {"pred_xy": _hline(300), "gt_xy": _hline(300), "image_shape": (720, 1280), **kwargs}
+    with pytest.raises(error, match=match):
+        cl_iou(**args)
+
+
+def test_prepare_line_bad_input():
+    with pytest.raises(ShapeError, match=r"`xy` must be an \(N, 2\) array"):
+        prepare_line(np.zeros(8))
+    with pytest.raises(ShapeError, match="`visible_mask` must be a non-empty"):
+        prepare_line(_hline(5), np.ones((0, 3), bool))
+    with pytest.raises(InputError, match="`n` must be >= 2"):
+        prepare_line(_hline(5), n=1)
+
+
+@pytest.mark.parametrize("ious, kwargs, error, match", [
+    (["0.5"], {}, DTypeError, r"`ious\[0\]` must be a real number"),
+    ([True], {}, DTypeError, r"`ious\[0\]` must be a real number"),
+    ([0.5, -3.0], {}, InputError, r"`ious\[1\]` must be in \[0, 1\], got -3.0"),
+    ([5.0], {}, InputError, r"`ious\[0\]` must be in \[0, 1\], got 5.0"),
+    ([float("nan")], {}, InputError, r"`ious\[0\]` must be finite"),
+    (None, {}, DTypeError, "`ious` must be a sequence"),
+    ([0.5], {"thresholds": "ab"}, DTypeError, "`thresholds` must be a sequence"),
+    ([0.5], {"thresholds": None}, DTypeError, "`thresholds` must be a sequence"),
+    ([0.5], {"thresholds": [0.0]}, InputError, r"`thresholds\[0\]` must be in \(0, 1\]"),
+    ([0.5], {"thresholds": [0.5, 1.5]}, InputError, r"`thresholds\[1\]` must be in \(0, 1\]"),
+    ([0.5], {"thresholds": []}, InputError, "`thresholds` must hold at least one"),
+    ([0.5], {"thresholds": [0.5, 0.5]}, InputError, "`thresholds` must be distinct"),
+])
+def test_scores_bad_input(ious, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        contact_line_scores(ious, **kwargs)
+
+
+def test_scores_empty_and_array_input():
+    assert contact_line_scores([]).mf1 == 0.0
+    assert contact_line_scores(np.array([0.2, 0.9])).f1[0.5] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("fn", [mape, abs_error_stats])
+@pytest.mark.parametrize("pred, true, error, match", [
+    (["a"], [1.0], DTypeError, "`pred` must be a numeric array"),
+    (1.0, 2.0, ShapeError, r"`pred` must be a 1-D array, got shape \(\)"),
+    ([[1.0], [2.0], [3.0]], [1.0, 2.0, 3.0], ShapeError, r"`pred` must be a 1-D array, got shape \(3, 1\)"),
+    ([1.0, 2.0], [1.0, 2.0, 3.0], InputError, r"`pred` and `true` must have the same shape, got \(2,\) and \(3,\)"),
+    ([1.0, 2.0, 3.0], [1.0], InputError, "`pred` and `true` must have the same shape"),
+    ([np.nan], [1.0], InputError, "`pred` must be finite"),
+    ([1.0], [np.inf], InputError, "`true` must be finite"),
+])
+def test_errors_bad_input(fn, pred, true, error, match):
+    with pytest.raises(error, match=match):
+        fn(pred, true)
+
+
+def test_keypoint_errors_nan_is_missing_and_bad_input():
+    assert np.isnan(keypoint_errors([[np.nan, 0.0]], [[0.0, 0.0]])[0])
+    with pytest.raises(ShapeError, match=r"`pred` must be an \(N, 2\) array, got shape \(3,\)"):
+        keypoint_errors([1, 2, 3], [1, 2, 3])
+    with pytest.raises(InputError, match="`true` must be finite or NaN"):
+        keypoint_errors([[0.0, 0.0]], [[np.inf, 0.0]])
+
+
+def test_line_width_bad_input():
+    with pytest.raises(DTypeError, match="`image_width` must be an integer"):
+        line_width_px("640")
+    with pytest.raises(InputError, match="`image_width` must be >= 1, got -640"):
+        line_width_px(-640)
