@@ -60,3 +60,8 @@ FLAT_TOL_FRACTION = 1e-3
 
 #: A face is horizontal when its unit normal's z is beyond this (cos 2.6 degrees).
 HORIZONTAL_NZ = 0.999
+
+#: Two board images are the same view when every corner they share lies within this (px) of
+#: each other: a camera and board that did not move (corner noise is ~0.1 px); such a copy adds
+#: no constraint to a calibration but is counted as one, and OpenCV's std shrinks as if it did.
+SAME_VIEW_PX = 1.0

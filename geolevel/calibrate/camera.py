@@ -4,7 +4,8 @@ Each image is checked before it is used; a rejected image gets a status and a re
 it: ``"no_board"`` (none, or a board of another size or dictionary), ``"partial_view"`` (too few
 corners, or corners on a small part of the board only), ``"blurred"`` (the edges at the corners
 are wider than `CalibrationOptions.max_blur`), ``"size_mismatch"`` (not the size of most images),
-``"poor_fit"`` (reprojection error above `CalibrationOptions.max_image_rms` after calibration:
+``"same_view"`` (the board where it was in an image kept before: neither the board nor the camera
+moved), ``"poor_fit"`` (reprojection error above `CalibrationOptions.max_image_rms` after calibration:
 the board moved, bent, or was misdetected). Then OpenCV's ``calibrateCamera`` (Zhang's method
 with Levenberg-Marquardt) fits ``K`` and ``[k1, k2, p1, p2, k3]`` on the images kept.
 
@@ -34,6 +35,7 @@ from ..camera import Camera
 from ..errors import DTypeError
 from ..markers.board import BoardSpec, detect_board, gray_u8
 from ..markers.pose import _rigid_from_rvec
+from ..tolerances import SAME_VIEW_PX
 from ..validate import as_int, as_scalar
 
 
@@ -87,6 +89,9 @@ class CalibrationOptions:
         as_scalar("max_image_rms", self.max_image_rms, positive=True)
         as_scalar("max_corner_error", self.max_corner_error, positive=True)
         as_int("min_images", self.min_images, minimum=3)
+        for name in ("fix_k3", "zero_tangential", "fix_aspect_ratio"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise DTypeError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,6 +223,14 @@ def corner_blur(image, xy_in_image) -> np.ndarray:
     return out
 
 
+def _same_view(a, b) -> bool:
+    """Whether two board detections see the board from the same place (`SAME_VIEW_PX`)."""
+    common, ia, ib = np.intersect1d(a.ids, b.ids, assume_unique=True, return_indices=True)
+    if len(common) < 0.5 * min(len(a.ids), len(b.ids)):
+        return False
+    return bool(np.max(np.linalg.norm(a.xy_in_image[ia] - b.xy_in_image[ib], axis=1)) <= SAME_VIEW_PX)
+
+
 def _coverage(spec: BoardSpec, points_in_board: np.ndarray) -> float:
     import cv2
 
@@ -316,6 +329,11 @@ def calibrate_camera(images, spec: BoardSpec, options: CalibrationOptions | None
         if not blur <= opt.max_blur:
             rejected[k] = Rejection(name, "blurred", f"{name}: edges at the corners are blurred over {blur:.2f} px, "
                                                      f"at most {opt.max_blur:.2f} px allowed")
+            continue
+        same = next((j for j in kept if _same_view(kept[j][0], found)), None)
+        if same is not None:
+            rejected[k] = Rejection(name, "same_view", f"{name}: the same view as {loaded[same][0]} (every shared corner within "
+                                                       f"{SAME_VIEW_PX:g} px): move the board or the camera between images")
             continue
         kept[k] = (found, blur)
 

@@ -94,6 +94,17 @@ def test_too_few_images_is_a_value(views):
     assert calibrate_camera([], SPEC).reason == "0 of 0 images usable, 4 needed"
 
 
+def test_the_same_view_twice_counts_once(views):
+    # Five copies of one image calibrated to fx 513-571 (truth 560) with a 'good' OpenCV std.
+    cal = calibrate_camera([views[0]] * 5, SPEC)
+    assert cal.status == "too_few_images" and cal.reason == "1 of 5 images usable, 4 needed"
+    assert {r.status for r in cal.rejected} == {"same_view"}
+    assert cal.rejected[0].reason.startswith("image 1: the same view as image 0 (every shared corner within 1 px)")
+    # Slightly moved (a few px): a view of its own.
+    shifted = np.roll(views[0], 3, axis=1)
+    assert calibrate_camera([views[0], shifted, *views[1:3]], SPEC).ok
+
+
 def test_reads_image_files(views, tmp_path):
     from geolevel.dataset.files import write_rgb
 
@@ -115,6 +126,8 @@ def test_invalid_inputs(views):
         calibrate_camera([np.zeros((4, 4, 2), np.uint8)], SPEC)
     with pytest.raises(InputError, match="`min_images` must be >= 3"):
         CalibrationOptions(min_images=1)
+    with pytest.raises(DTypeError, match="`fix_k3` must be a bool, got 'yes'"):
+        CalibrationOptions(fix_k3="yes")
     with pytest.raises(DTypeError, match="`spec` must be a BoardSpec"):
         calibrate_camera(views[:1], "7x5")
 
