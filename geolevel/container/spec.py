@@ -66,6 +66,11 @@ FIELDS = {
 }
 
 
+#: Largest dimension (m) of a parametric container: a 200 L drum is 0.9 m tall; a length in mm
+#: passed as metres (35 for a 35 mm radius) is ten times over it.
+MAX_DIMENSION_M = 3.0
+
+
 def _name(name) -> str:
     if not isinstance(name, str) or not name.strip():
         raise InputError(f"`name` must be a non-empty string, got {name!r}")
@@ -115,7 +120,7 @@ def frustum(name, *, bottom_outer_radius, top_outer_radius, height, wall, bottom
     vals = {"outer_radius": bottom_outer_radius, "bottom_outer_radius": bottom_outer_radius,
             "top_outer_radius": top_outer_radius, "height": height, "wall": wall, "bottom": bottom}
     for key in fields:
-        dims[key] = _positive(repr(name), key, vals[key])
+        dims[key] = _metres(repr(name), key, vals[key])
     R0, R1, H = float(bottom_outer_radius), float(top_outer_radius), dims["height"]
     w, b = dims["wall"], dims["bottom"]
     if b >= H:
@@ -149,7 +154,7 @@ def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -
     115.21
     """
     name = _name(name)
-    dims = {k: _positive(repr(name), k, v) for k, v in zip(FIELDS["box"], (width, depth, height, wall, bottom))}
+    dims = {k: _metres(repr(name), k, v) for k, v in zip(FIELDS["box"], (width, depth, height, wall, bottom))}
     W, D, H, w, b = (dims[k] for k in FIELDS["box"])
     for key, size in (("width", W), ("depth", D)):
         if 2 * w >= size:
@@ -375,6 +380,15 @@ def _positive(name, key, value) -> float:
         raise GeometryError(f"{name}: {err}") from None
     if not v > 0:
         raise GeometryError(f"{name}: `{key}` must be > 0, got {v:g}")
+    return v
+
+
+def _metres(name, key, value) -> float:
+    """`_positive`, and at most `MAX_DIMENSION_M`: the dimensions of the m-valued constructors."""
+    v = _positive(name, key, value)
+    if v > MAX_DIMENSION_M:
+        raise GeometryError(f"{name}: `{key}` must be at most {MAX_DIMENSION_M:g} m, got {v:g} m: dimensions are metres "
+                            "in the library (mm only in entry files)")
     return v
 
 

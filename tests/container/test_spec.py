@@ -59,6 +59,7 @@ def test_box_dimensions_open_and_closed():
         ({"wall": -0.001}, r"`wall` must be > 0"),
         ({"bottom": float("nan")}, r"'x': `bottom` must be finite"),
         ({"wall": "1"}, r"'x': `wall` must be a real number"),
+        ({"outer_radius": 35.0, "height": 95.0}, r"'x': `outer_radius` must be at most 3 m, got 35 m: dimensions are metres"),
     ],
 )
 def test_cylinder_bad_dimensions(kwargs, message):
