@@ -45,8 +45,11 @@ def _check_K(K) -> np.ndarray:
 def _check_dist(dist) -> np.ndarray:
     if dist is None:
         return np.zeros(5)
-    d = np.asarray(dist, dtype=np.float64).reshape(-1)
-    if d.shape not in ((4,), (5,)):
+    try:
+        d = np.asarray(dist, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise DTypeError(f"`dist` must be 4 or 5 numbers [k1, k2, p1, p2(, k3)], got {type(dist).__name__} {dist!r}") from None
+    if isinstance(dist, (str, bytes, dict)) or d.shape not in ((4,), (5,)):
         raise ShapeError(f"`dist` must have 4 or 5 coefficients [k1, k2, p1, p2(, k3)], got {d.shape[0]}")
     if not np.all(np.isfinite(d)):
         raise InputError(f"`dist` must be finite, got {d.tolist()}")

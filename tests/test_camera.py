@@ -165,6 +165,9 @@ def test_bad_size_and_distortion():
         Camera(K0, 640, 480, [0.1, 0.0, 0.0])
     with pytest.raises(InputError, match=r"`dist` must be finite"):
         Camera(K0, 640, 480, [0.1, np.nan, 0.0, 0.0, 0.0])
+    for bad in ("abc", {"k1": 0.0}):
+        with pytest.raises(DTypeError, match=r"`dist` must be 4 or 5 numbers"):
+            Camera(K0, 640, 480, bad)
 
 
 def test_bad_points():

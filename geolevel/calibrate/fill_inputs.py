@@ -54,6 +54,8 @@ def images_from_samples_file(path) -> list[FillImage]:
     unknown = set(data) - {"camera", "images"}
     if unknown:
         raise DatasetError(f"{path}: unknown fields {sorted(unknown)}")
+    if "camera" in data and not (isinstance(data["camera"], str) and data["camera"]):
+        raise DatasetError(f"{path}: `camera` must be a file path (a string), got {data['camera']!r}")
     cameras = {}
 
     def camera(rel, where):
@@ -74,6 +76,9 @@ def images_from_samples_file(path) -> list[FillImage]:
         for key in ("image", "pose", "volume_ml"):
             if key not in item:
                 raise DatasetError(f"{path}: {where} lacks `{key}`")
+        for key in ("image", "pose", "camera"):
+            if key in item and not (isinstance(item[key], str) and item[key]):
+                raise DatasetError(f"{path}: {where}.{key} must be a file path (a string), got {item[key]!r}")
         vol = item["volume_ml"]
         if not isinstance(vol, (int, float)) or isinstance(vol, bool) or not vol >= 0:
             raise DatasetError(f"{path}: {where}.volume_ml must be a number >= 0, got {vol!r}")

@@ -472,7 +472,14 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
-    items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
+    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
+        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
+    items = []
+    for i, p in enumerate(placements):
+        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
+            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
+                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
+        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
     return _by_depth(items, _outlines(camera, items))
 
 
@@ -514,7 +521,14 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
     image with ``[read_level(image, p) for p in prepared]``.
     """
-    items = [(c, as_rigid(f"placements[{i}]", T)) for i, (c, T) in enumerate(placements)]
+    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
+        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
+    items = []
+    for i, p in enumerate(placements):
+        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
+            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
+                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
+        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
     outlines = _outlines(camera, items)
     return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)
             for (c, T), own, (occ, far) in zip(items, outlines, _by_depth(items, outlines))]

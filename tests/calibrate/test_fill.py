@@ -239,6 +239,13 @@ def test_samples_file_round_trip(tmp_path, rendered):
     (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
     with pytest.raises(DatasetError, match=r"images\[1\].volume_ml must be a number"):
         images_from_samples_file(tmp_path / "s.json")
+    items[1] = {"image": 5, "pose": "1.json", "volume_ml": 10}
+    (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": items}))
+    with pytest.raises(DatasetError, match=r"images\[1\].image must be a file path \(a string\), got 5"):
+        images_from_samples_file(tmp_path / "s.json")
+    (tmp_path / "s.json").write_text(json.dumps({"camera": 5, "images": items}))
+    with pytest.raises(DatasetError, match=r"`camera` must be a file path"):
+        images_from_samples_file(tmp_path / "s.json")
 
 
 def test_an_entry_with_a_volume_table_gets_it_redrawn():

@@ -185,6 +185,14 @@ def test_estimate_levels_orders_and_occludes():
     assert far.status != "ok" or far.confidence < 0.5
 
 
+def test_estimate_levels_names_a_bad_placement():
+    img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
+    with pytest.raises(DTypeError, match=r"`placements\[0\]` must be a \(Container, camera_from_container\) pair, got tuple of 1"):
+        estimate_levels(img, CAM, [(_beaker(),)])
+    with pytest.raises(DTypeError, match="`placements` must be a sequence of"):
+        estimate_levels(img, CAM, None)
+
+
 def test_height_range_bounds_the_choice_only():
     rng = np.random.default_rng(7)
     c, T = _beaker(), _pose()
