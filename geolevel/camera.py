@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import DatasetError, DTypeError, InputError, ShapeError
 from .tolerances import MIN_DEPTH_M, UNDISTORT_ITERS, UNDISTORT_TOL_PX
-from .validate import as_int, as_matrix, as_points
+from .validate import as_int, as_matrix, as_points, as_scalar
 
 
 def _check_K(K) -> np.ndarray:
@@ -54,6 +54,27 @@ def _check_dist(dist) -> np.ndarray:
     if not np.all(np.isfinite(d)):
         raise InputError(f"`dist` must be finite, got {d.tolist()}")
     return np.concatenate([d, np.zeros(5 - d.shape[0])])
+
+
+def _check_depth(depth, n: int) -> np.ndarray:
+    """``depth`` as an ``(n,)`` float64 array of finite depths > 0 (`Camera.unproject`)."""
+    if isinstance(depth, (str, bytes)) or depth is None:
+        raise DTypeError(f"`depth` must be a numeric (N,) array, got {type(depth).__name__}")
+    try:
+        raw = np.asarray(depth)
+    except (TypeError, ValueError) as err:
+        raise DTypeError(f"`depth` must be a numeric (N,) array, got {type(depth).__name__}") from err
+    if raw.dtype.kind not in "iuf":
+        raise DTypeError(f"`depth` must be a numeric (N,) array, got dtype {raw.dtype}")
+    if raw.ndim != 1:
+        raise ShapeError(f"`depth` must be an (N,) array, one value per pixel, got shape {raw.shape}")
+    if raw.shape[0] != n:
+        raise ShapeError(f"`depth` must have one value per pixel ({n}), got {raw.shape[0]}")
+    z = raw.astype(np.float64, copy=False)
+    bad = ~(np.isfinite(z) & (z > 0))
+    if np.any(bad):
+        raise InputError(f"`depth` must be finite and > 0, got {z[bad][:5].tolist()} at pixels {np.flatnonzero(bad)[:5].tolist()}")
+    return z
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,13 +115,15 @@ class Camera:
 
     @classmethod
     def from_intrinsics(cls, fx, fy, cx, cy, width, height, dist=None) -> Camera:
-        """A camera from focal lengths and principal point (pixels).
+        """A camera from focal lengths and principal point (pixels), each a finite real number.
 
         Examples
         --------
         >>> Camera.from_intrinsics(500, 500, 31.5, 23.5, 64, 48).K[0, 2].item()
         31.5
         """
+        for name, value in (("fx", fx), ("fy", fy), ("cx", cx), ("cy", cy)):
+            as_scalar(name, value)
         K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=np.float64)
         return cls(K, width, height, np.zeros(5) if dist is None else dist)
 
@@ -133,6 +156,14 @@ class Camera:
     def unproject(self, xy_in_image, depth) -> np.ndarray:
         """Pixels and their depths (z, m) to ``(N, 3)`` points in the camera frame.
 
+        Parameters
+        ----------
+        xy_in_image : (N, 2) float64 array
+            Pixels.
+        depth : (N,) float64 array
+            Depth (z, m) of each pixel, finite and > 0: a point on or behind the camera plane
+            has no pixel. A single depth is a ``(1,)`` array, as a single pixel is ``(1, 2)``.
+
         Examples
         --------
         >>> cam = Camera.from_intrinsics(100, 100, 50, 50, 101, 101)
@@ -140,9 +171,7 @@ class Camera:
         array([[0.2, 0. , 2. ]])
         """
         xy = as_points("xy_in_image", xy_in_image, 2)
-        z = np.asarray(depth, dtype=np.float64).reshape(-1)
-        if z.shape[0] != xy.shape[0]:
-            raise ShapeError(f"`depth` must have one value per pixel ({xy.shape[0]}), got {z.shape[0]}")
+        z = _check_depth(depth, xy.shape[0])
         return self.normalized(xy) * z[:, None]
 
     def normalized(self, xy_in_image) -> np.ndarray:
@@ -180,11 +209,15 @@ class Camera:
     def in_image(self, xy_in_image, margin: float = 0.0) -> np.ndarray:
         """``(N,)`` bool: pixel inside the image area, shrunk by ``margin`` pixels; NaN is False.
 
+        ``margin`` is a finite real number; a negative one grows the area.
+
         Examples
         --------
         >>> Camera.from_intrinsics(1, 1, 0, 0, 4, 3).in_image(np.array([[3.4, 2.0], [3.6, 0.0]]))
         array([ True, False])
         """
+        # Checked only: the value is used as given, so a float32 margin rounds as it always did.
+        as_scalar("margin", margin)
         xy = as_points("xy_in_image", xy_in_image, 2, finite=False)
         with np.errstate(invalid="ignore"):
             return (
@@ -197,18 +230,24 @@ class Camera:
     def scaled(self, factor: float) -> Camera:
         """The same camera for an image resized by ``factor`` (pixel-centre aware).
 
+        ``factor`` is a finite real number > 0 that leaves the image at least 1x1 pixels.
+
         Examples
         --------
         >>> Camera.from_intrinsics(100, 100, 49.5, 49.5, 100, 100).scaled(0.5).K[0, 2].item()
         24.5
         """
-        f = float(factor)
-        if not f > 0:
-            raise InputError(f"`factor` must be > 0, got {factor}")
+        f = as_scalar("factor", factor, positive=True)
+        # Checked before scaling, in Python floats: a numpy overflow would warn, then fail naming `K`.
+        if not np.isfinite(max(self.width, self.height, float(np.abs(self.K).max()) + 0.5) * f):
+            raise InputError(f"`factor` must leave K and the image size finite, got {f:g}")
         K = self.K.copy()
         K[:2, :2] *= f
         K[:2, 2] = (K[:2, 2] + 0.5) * f - 0.5
-        return Camera(K, int(round(self.width * f)), int(round(self.height * f)), self.dist.copy())
+        w, h = int(round(self.width * f)), int(round(self.height * f))
+        if w < 1 or h < 1:
+            raise InputError(f"`factor` must leave the image at least 1x1, got {f:g} ({self.width}x{self.height} becomes {w}x{h})")
+        return Camera(K, w, h, self.dist.copy())
 
     def to_dict(self) -> dict:
         """The camera-file form (JSON-ready).

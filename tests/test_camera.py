@@ -182,6 +182,59 @@ def test_bad_points():
         c.unproject(np.zeros((2, 2)), np.ones(3))
 
 
+@pytest.mark.parametrize("depth, err, message", [
+    ("a", DTypeError, r"`depth` must be a numeric \(N,\) array, got str"),
+    (None, DTypeError, r"`depth` must be a numeric \(N,\) array, got NoneType"),
+    ([True, True], DTypeError, r"`depth` must be a numeric \(N,\) array, got dtype bool"),
+    (2.0, ShapeError, r"`depth` must be an \(N,\) array, one value per pixel, got shape \(\)"),
+    (np.ones((2, 1)), ShapeError, r"`depth` must be an \(N,\) array, one value per pixel, got shape \(2, 1\)"),
+    ([1.0, np.nan], InputError, r"`depth` must be finite and > 0, got \[nan\] at pixels \[1\]"),
+    ([np.inf, 1.0], InputError, r"`depth` must be finite and > 0, got \[inf\] at pixels \[0\]"),
+    ([-1.0, 1.0], InputError, r"`depth` must be finite and > 0, got \[-1.0\] at pixels \[0\]"),
+    ([1.0, 0.0], InputError, r"`depth` must be finite and > 0, got \[0.0\] at pixels \[1\]"),
+])
+def test_bad_depth(cam, depth, err, message):
+    with pytest.raises(err, match=message):
+        cam.unproject(np.zeros((2, 2)), depth)
+    np.testing.assert_array_equal(cam.unproject(np.zeros((2, 2)), [1, 2]), cam.unproject(np.zeros((2, 2)), np.array([1.0, 2.0])))
+
+
+def test_bad_margin(cam):
+    xy = np.zeros((1, 2))
+    with pytest.raises(DTypeError, match=r"`margin` must be a real number, got str '1'"):
+        cam.in_image(xy, margin="1")
+    with pytest.raises(InputError, match=r"`margin` must be finite, got nan"):
+        cam.in_image(xy, margin=np.nan)
+    assert cam.in_image(np.array([[-1.0, 0.0]]), margin=-1).tolist() == [True]  # a negative margin grows the area
+
+
+@pytest.mark.parametrize("factor, err, message", [
+    (np.inf, InputError, r"`factor` must be finite, got inf"),
+    (np.nan, InputError, r"`factor` must be finite, got nan"),
+    ("2", DTypeError, r"`factor` must be a real number, got str '2'"),
+    (True, DTypeError, r"`factor` must be a real number, got bool"),
+    (-1.0, InputError, r"`factor` must be > 0, got -1.0"),
+    (1e-4, InputError, r"`factor` must leave the image at least 1x1, got 0.0001 \(1280x720 becomes 0x0\)"),
+    (1e306, InputError, r"`factor` must leave K and the image size finite, got 1e\+306"),
+])
+def test_bad_scale_factor(cam, factor, err, message):
+    with pytest.raises(err, match=message):
+        cam.scaled(factor)
+    assert cam.scaled(1 / 720).size == (2, 1)
+
+
+@pytest.mark.parametrize("name, value, err, message", [
+    ("fx", "100", DTypeError, r"`fx` must be a real number, got str '100'"),
+    ("cy", None, DTypeError, r"`cy` must be a real number, got NoneType"),
+    ("fy", True, DTypeError, r"`fy` must be a real number, got bool"),
+    ("cx", np.nan, InputError, r"`cx` must be finite, got nan"),
+])
+def test_bad_from_intrinsics(name, value, err, message):
+    kw = {"fx": 100, "fy": 100, "cx": 50, "cy": 50, name: value}
+    with pytest.raises(err, match=message):
+        Camera.from_intrinsics(**kw, width=101, height=101)
+
+
 def test_distort_normalized_closed_form():
     xn = np.array([[0.3, -0.2]])
     k1, k2, p1, p2, k3 = DIST

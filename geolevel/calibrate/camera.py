@@ -26,6 +26,7 @@ Examples
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -275,7 +276,8 @@ def calibrate_camera(images, spec: BoardSpec, options: CalibrationOptions | None
     MissingFileError, DatasetError
         A path that is not a readable image (the message names it).
     ShapeError, DTypeError
-        An array that is not an image (the message names its index).
+        An array that is not an image (the message names its index); ``images`` not a list or
+        tuple (a single array or path included).
 
     Examples
     --------
@@ -291,6 +293,9 @@ def calibrate_camera(images, spec: BoardSpec, options: CalibrationOptions | None
     opt = options or CalibrationOptions()
     if not isinstance(opt, CalibrationOptions):
         raise DTypeError(f"`options` must be CalibrationOptions, got {type(opt).__name__}")
+    # A single array or path is iterable too, by rows or characters: refused, not taken apart.
+    if isinstance(images, (str, bytes)) or not isinstance(images, Sequence):
+        raise DTypeError(f"`images` must be a sequence (list or tuple) of image arrays or paths, got {type(images).__name__}")
     items = list(images)
     loaded = []
     for k, item in enumerate(items):

@@ -40,16 +40,19 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..camera import Camera
 from ..container.model import Container
 from ..container.spec import VOLUME_TABLE_KEY, from_spec, volume_table_entry
 from ..conventions import ML_PER_M3, MM_PER_M
-from ..errors import InputError
+from ..errors import DTypeError, InputError, ShapeError
 from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M
-from ..validate import as_direction, as_scalar
+from ..transforms import as_rigid
+from ..validate import as_direction, as_image, as_int, as_scalar
 
 #: The parameters a fill calibration can fit, in this order.
 PARAMETERS = ("bottom", "wall", "scale")
@@ -115,6 +118,9 @@ class FillCalibrationOptions:
     window_sigmas: float = 4.0
 
     def __post_init__(self):
+        if not isinstance(self.parameters, (tuple, list)):
+            raise DTypeError(f"`parameters` must be a tuple of names among {list(PARAMETERS)}, "
+                             f"got {type(self.parameters).__name__} {self.parameters!r}")
         params = tuple(self.parameters)
         bad = [p for p in params if p not in PARAMETERS]
         if bad or not params or len(set(params)) != len(params):
@@ -125,8 +131,7 @@ class FillCalibrationOptions:
                 raise InputError(f"`{name}` must be > 0, got {getattr(self, name)!r}")
         if not 0.0 <= as_scalar("min_confidence", self.min_confidence) <= 1.0:
             raise InputError(f"`min_confidence` must be in [0, 1], got {self.min_confidence!r}")
-        if not isinstance(self.rounds, int) or self.rounds < 1:
-            raise InputError(f"`rounds` must be an int >= 1, got {self.rounds!r}")
+        object.__setattr__(self, "rounds", as_int("rounds", self.rounds, minimum=1))
         if not as_scalar("window_sigmas", self.window_sigmas) > 0:
             raise InputError(f"`window_sigmas` must be > 0, got {self.window_sigmas!r}")
         if not 0.0 < as_scalar("identifiable_ratio", self.identifiable_ratio) < 1.0:
@@ -220,6 +225,31 @@ class FillCalibration:
         }
 
 
+def _check_container(container) -> Container:
+    if not isinstance(container, Container):
+        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    return container
+
+
+def _check_options(options) -> FillCalibrationOptions:
+    if options is None:
+        return FillCalibrationOptions()
+    if not isinstance(options, FillCalibrationOptions):
+        raise DTypeError(f"`options` must be FillCalibrationOptions, got {type(options).__name__}")
+    return options
+
+
+def _check_sequence(name: str, value, of: type) -> tuple:
+    """``value`` as a tuple of ``of`` objects, or an error naming ``name`` or the index of the first stranger."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {of.__name__}, got {type(value).__name__}")
+    items = tuple(value)
+    for k, item in enumerate(items):
+        if not isinstance(item, of):
+            raise DTypeError(f"`{name}[{k}]` must be a {of.__name__}, got {type(item).__name__}")
+    return items
+
+
 def _dims_m(container: Container) -> dict:
     spec = container.spec
     if container.kind not in _KINDS:
@@ -290,7 +320,8 @@ def check_consistent(samples, options: FillCalibrationOptions | None = None) -> 
     ...
     geolevel.errors.InputError: `samples` contradict each other: 'b.png' holds more liquid (150.0 mL) than 'a.png' (100.0 mL) at a lower level (30.00 vs 50.00 mm)
     """
-    opt = options or FillCalibrationOptions()
+    opt = _check_options(options)
+    samples = _check_sequence("samples", samples, FillSample)
     for a in samples:
         for b in samples:
             more = b.volume > a.volume * (1 + 3 * opt.volume_sigma)
@@ -334,10 +365,9 @@ def fit_fill(container: Container, samples, options: FillCalibrationOptions | No
     >>> round(cal.parameters["bottom"] * 1e3, 1), cal.identifiable
     (2.5, {'bottom': True})
     """
-    opt = options or FillCalibrationOptions()
-    samples = tuple(samples)
-    if not all(isinstance(s, FillSample) for s in samples):
-        raise InputError("`samples` must be FillSample objects")
+    _check_container(container)
+    samples = _check_sequence("samples", samples, FillSample)
+    opt = _check_options(options)
     if len(samples) < 2:
         raise InputError(f"`samples` must hold at least 2 images with known volumes, got {len(samples)}")
     if not any(s.volume > 0 for s in samples):
@@ -475,8 +505,8 @@ def expected_level(container: Container, volume: float, options: FillCalibration
     >>> round(h * 1e3, 2), round(s * 1e3, 2)
     (28.03, 5.84)
     """
-    opt = options or FillCalibrationOptions()
-    dims = _dims_m(container)
+    opt = _check_options(options)
+    dims = _dims_m(_check_container(container))
     closed = bool(container.spec.get("closed", False))
     # More than the cavity holds is evidence of a too-thick wall (the level sits at the brim);
     # more than the outside encloses is a unit mistake or the wrong entry.
@@ -510,6 +540,7 @@ def level_on_axis(container: Container, height: float, up_in_container) -> float
     >>> round(level_on_axis(c, 0.03, [0, 0, 1]), 6)
     0.034
     """
+    _check_container(container)
     u = as_direction("up_in_container", up_in_container)
     h = as_scalar("height", height, nonnegative=True)
     hmax = container.max_height(u)
@@ -553,6 +584,49 @@ class FillImage:
     placements: tuple = ()
 
 
+def _check_image(item, where: str) -> None:
+    """Raise unless ``item`` is a FillImage `observe` can measure; messages start with ``where``.
+
+    Not in ``FillImage.__post_init__``: `check_volumes` reads only names and volumes, of images
+    that may not be loaded yet.
+    """
+    if not isinstance(item, FillImage):
+        raise DTypeError(f"`{where}` must be a FillImage, got {type(item).__name__}")
+    try:
+        image = as_image("image", item.image)
+        camera = item.camera
+        if not isinstance(camera, Camera):
+            raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+        if image.shape[:2] != (camera.height, camera.width):
+            raise ShapeError(f"`image` must be {camera.width}x{camera.height} as its camera, "
+                             f"got {image.shape[1]}x{image.shape[0]}")
+        as_rigid("camera_from_container", item.camera_from_container)
+        as_scalar("volume", item.volume, nonnegative=True)
+        if item.up_in_camera is not None:
+            as_direction("up_in_camera", item.up_in_camera)
+        others = item.placements
+        if isinstance(others, (str, bytes)) or not isinstance(others, Sequence):
+            raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, "
+                             f"got {type(others).__name__}")
+        for i, pair in enumerate(others):
+            if not (isinstance(pair, (tuple, list)) and len(pair) == 2 and isinstance(pair[0], Container)):
+                raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, "
+                                 f"got {type(pair).__name__}")
+            as_rigid(f"placements[{i}][1]", pair[1])
+    except (ValueError, TypeError) as err:
+        raise type(err)(f"`{where}` ({item.name}): {err}") from err
+
+
+def _check_estimator_options(estimator_options):
+    from ..estimate.options import EstimatorOptions
+
+    if estimator_options is None:
+        return EstimatorOptions()
+    if not isinstance(estimator_options, EstimatorOptions):
+        raise DTypeError(f"`estimator_options` must be EstimatorOptions, got {type(estimator_options).__name__}")
+    return estimator_options
+
+
 def observe(container: Container, item: FillImage, options: FillCalibrationOptions | None = None,
             estimator_options=None) -> tuple[FillSample | None, str]:
     """The level one image shows, as a `FillSample`; or ``(None, reason)`` when there is none.
@@ -574,18 +648,27 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     ------
     InputError
         The container is not upright in the image.
+    DTypeError, ShapeError, InputError
+        ``item`` is not a FillImage, or a field of it is not what `FillImage` says: an image
+        not of its camera's size, a transform that is not rigid, a negative volume...
+        (the message names the field).
     """
+    _check_container(container)
+    _check_image(item, "item")
+    return _observe(container, item, _check_options(options), _check_estimator_options(estimator_options))
+
+
+def _observe(container: Container, item: FillImage, opt: FillCalibrationOptions, estimator_options):
+    """`observe` on checked arguments."""
     from dataclasses import replace
 
     from ..estimate.api import estimate_levels
-    from ..estimate.options import EstimatorOptions
 
-    opt = options or FillCalibrationOptions()
     T = np.asarray(item.camera_from_container, dtype=np.float64)
     placements = [(container, T), *item.placements]
     h0, sigma = expected_level(container, item.volume, opt)
     window = (max(0.0, h0 - opt.window_sigmas * sigma), h0 + opt.window_sigmas * sigma)
-    est_opt = replace(estimator_options or EstimatorOptions(), height_range=window)
+    est_opt = replace(estimator_options, height_range=window)
     est = estimate_levels(item.image, item.camera, placements, item.up_in_camera, est_opt)[0]
     if not est.ok:
         return None, f"no estimate ({est.status}: {est.reason})"
@@ -617,7 +700,9 @@ def check_volumes(container: Container, images, volume_sigma: float) -> None:
         ...
     geolevel.errors.InputError: b.png: `volume` 400.0 mL is more than the entry 'b' encloses even with no wall (365.6 mL outer volume)
     """
-    for item in images:
+    _check_container(container)
+    volume_sigma = as_scalar("volume_sigma", volume_sigma, nonnegative=True)
+    for item in _check_sequence("images", images, FillImage):
         _check_volume(container, item.volume, volume_sigma, f"{item.name}: ")
 
 
@@ -656,6 +741,9 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     ------
     InputError
         Fewer than two usable images (naming the rejected ones and why), contradicting volumes.
+    DTypeError, ShapeError, InputError
+        ``images`` not a sequence of FillImage, or a field of one not what `FillImage` says
+        (the message names its index and the field).
 
     Examples
     --------
@@ -668,16 +756,18 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     >>> cal.ok, cal.identifiable, round(cal.container.spec["bottom"], 1)
     (True, {'bottom': True, 'wall': True, 'scale': False}, 1.7)
     """
-    opt = options or FillCalibrationOptions()
-    images = tuple(images)
-    if not all(isinstance(i, FillImage) for i in images):
-        raise InputError("`images` must be FillImage objects")
+    _check_container(container)
+    opt = _check_options(options)
+    images = _check_sequence("images", images, FillImage)
+    for k, item in enumerate(images):
+        _check_image(item, f"images[{k}]")
+    estimator_options = _check_estimator_options(estimator_options)
     check_volumes(container, images, opt.volume_sigma)
     current, first_before, cal, rounds = container, None, None, 0
     for _ in range(opt.rounds):
         samples, rejected = [], []
         for item in images:
-            s, why = observe(current, item, opt, estimator_options)
+            s, why = _observe(current, item, opt, estimator_options)
             (samples.append(s) if s is not None else rejected.append((item.name, why)))
         if len(samples) < 2:
             detail = "; ".join(f"{n}: {w}" for n, w in rejected)

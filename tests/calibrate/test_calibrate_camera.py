@@ -132,6 +132,15 @@ def test_invalid_inputs(views):
         calibrate_camera(views[:1], "7x5")
 
 
+@pytest.mark.parametrize("images, got", [(None, "NoneType"), ("v0.png", "str"), (np.zeros((480, 640), np.uint8), "ndarray"),
+                                         (iter([]), "list_iterator")])
+def test_images_must_be_a_list_or_tuple(images, got):
+    # A single array or path would be taken apart by rows or characters.
+    with pytest.raises(DTypeError, match=rf"`images` must be a sequence \(list or tuple\) of image arrays or paths, got {got}"):
+        calibrate_camera(images, SPEC)
+    assert calibrate_camera((np.zeros((48, 64), np.uint8),) * 3, SPEC).status == "too_few_images"
+
+
 def test_corner_blur_tracks_gaussian_blur(views):
     found = detect_board(views[0], SPEC)
     sharp = np.nanmedian(corner_blur(views[0], found.xy_in_image))

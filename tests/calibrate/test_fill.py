@@ -2,27 +2,30 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from geolevel import catalog
+from geolevel import Camera, catalog
 from geolevel.calibrate.fill import (
     FillCalibrationOptions,
     FillImage,
     FillSample,
     calibrate_fill,
     check_consistent,
+    check_volumes,
     expected_level,
     fit_fill,
     level_on_axis,
+    observe,
 )
 from geolevel.calibrate.fill_inputs import images_from_dataset, images_from_samples_file
 from geolevel.container import box, cylinder, frustum
 from geolevel.container.spec import from_spec
 from geolevel.dataset import Dataset
-from geolevel.errors import DatasetError, InputError, MissingFileError
+from geolevel.errors import DatasetError, DTypeError, InputError, MissingFileError, ShapeError
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "calibration" / "beaker-250ml"
 
@@ -94,12 +97,40 @@ def test_contradicting_volumes_name_both_images():
 @pytest.mark.parametrize("samples, match", [
     ([FillSample("a", 1e-5, 0.01)], "at least 2"),
     ([FillSample("a", 0.0, 0.0), FillSample("b", 0.0, 0.0)], "all empty"),
-    ([("a", 1e-5, 0.01), ("b", 2e-5, 0.02)], "FillSample"),
 ])
 def test_bad_samples(samples, match):
     entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
     with pytest.raises(InputError, match=match):
         fit_fill(entry, samples)
+
+
+TWO = [FillSample("a", 1e-5, 0.01), FillSample("b", 2e-5, 0.02)]
+
+
+@pytest.mark.parametrize("container, samples, options, message", [
+    ("b", TWO, None, r"`container` must be a geolevel Container, got str"),
+    (None, TWO, None, r"`container` must be a geolevel Container, got NoneType"),
+    (..., TWO, {"rounds": 1}, r"`options` must be FillCalibrationOptions, got dict"),
+    (..., None, None, r"`samples` must be a sequence \(list or tuple\) of FillSample, got NoneType"),
+    (..., TWO[0], None, r"`samples` must be a sequence \(list or tuple\) of FillSample, got FillSample"),
+    (..., [TWO[0], ("b", 2e-5, 0.02)], None, r"`samples\[1\]` must be a FillSample, got tuple"),
+])
+def test_fit_fill_argument_types(container, samples, options, message):
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    with pytest.raises(DTypeError, match=message):
+        fit_fill(entry if container is ... else container, samples, options)
+
+
+def test_other_entry_points_check_container_and_options():
+    entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
+    with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
+        expected_level("b", 1e-5)
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+        expected_level(entry, 1e-5, {"rounds": 1})
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+        check_consistent(TWO, {})
+    with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
+        level_on_axis("b", 0.03, [0, 0, 1])
 
 
 def test_negative_volume_names_the_field():
@@ -128,6 +159,19 @@ def test_mesh_entries_are_refused_by_kind():
 def test_bad_options(kw, match):
     with pytest.raises(InputError, match=match):
         FillCalibrationOptions(**kw)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"parameters": None}, r"`parameters` must be a tuple of names among \['bottom', 'wall', 'scale'\], got NoneType"),
+    ({"parameters": "bottom"}, r"`parameters` must be a tuple of names .*, got str 'bottom'"),
+    ({"parameters": {"bottom", "wall"}}, r"`parameters` must be a tuple of names .*, got set"),  # no order
+    ({"rounds": True}, r"`rounds` must be an integer, got bool True"),
+    ({"rounds": 2.0}, r"`rounds` must be an integer, got float 2.0"),
+])
+def test_bad_option_types(kw, message):
+    with pytest.raises(DTypeError, match=message):
+        FillCalibrationOptions(**kw)
+    assert FillCalibrationOptions(parameters=["wall", "bottom"], rounds=np.int64(2)).parameters == ("wall", "bottom")
 
 
 def test_level_on_axis_refuses_a_tilted_container():
@@ -292,3 +336,72 @@ def test_readings_that_no_entry_of_the_shape_explains_are_refused():
     assert not cal.ok
     assert "do not fit one entry of this shape" in cal.reason and "a.png" in cal.reason and "check the images" in cal.reason
     assert cal.container is entry
+
+
+# -- FillImage fields, checked where they are used (check_volumes reads names and volumes only)
+
+CAM = Camera.from_intrinsics(300, 300, 79.5, 59.5, 160, 120)
+LOOK = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0.03], [0, 1, 0, 0.3], [0, 0, 0, 1]])  # container 0.3 m ahead, upright
+ITEM = FillImage("x.png", np.zeros((120, 160, 3), np.uint8), CAM, LOOK, 50e-6)
+
+
+@pytest.mark.parametrize("change, err, message", [
+    ({"image": None}, DTypeError, r"`item` \(x.png\): `image` must be a numpy array, got NoneType"),
+    ({"image": np.zeros((120, 160, 4), np.uint8)}, ShapeError, r"`item` \(x.png\): `image` must be an \(H, W\) or \(H, W, 3\) array"),
+    ({"image": np.zeros((60, 80, 3), np.uint8)}, ShapeError, r"`item` \(x.png\): `image` must be 160x120 as its camera, got 80x60"),
+    ({"camera": None}, DTypeError, r"`item` \(x.png\): `camera` must be a geolevel Camera, got NoneType"),
+    ({"camera_from_container": "x"}, DTypeError, r"`item` \(x.png\): `camera_from_container` must be a numeric array, got str"),
+    ({"camera_from_container": np.eye(3)}, ShapeError, r"`camera_from_container` must be a \(4, 4\) array, got \(3, 3\)"),
+    ({"camera_from_container": np.diag([2.0, 1, 1, 1])}, InputError, r"`camera_from_container` must be rigid"),
+    ({"volume": -1e-6}, InputError, r"`item` \(x.png\): `volume` must be >= 0, got -1e-06"),
+    ({"volume": np.nan}, InputError, r"`item` \(x.png\): `volume` must be finite, got nan"),
+    ({"volume": "50"}, DTypeError, r"`item` \(x.png\): `volume` must be a real number, got str"),
+    ({"up_in_camera": [0, 0, 0]}, InputError, r"`item` \(x.png\): `up_in_camera` must be a non-zero direction"),
+    ({"up_in_camera": [0, 1]}, ShapeError, r"`item` \(x.png\): `up_in_camera` must be a \(3,\) vector"),
+    ({"placements": None}, DTypeError, r"`item` \(x.png\): `placements` must be a sequence of \(Container, camera_from_container\) pairs"),
+    ({"placements": [("cup", LOOK)]}, DTypeError, r"`item` \(x.png\): `placements\[0\]` must be a \(Container, camera_from_container\) pair"),
+])
+def test_observe_checks_the_image(change, err, message):
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    with pytest.raises(err, match=message):
+        observe(c, replace(ITEM, **change))
+
+
+def test_observe_checks_its_arguments():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    with pytest.raises(DTypeError, match="`item` must be a FillImage, got str"):
+        observe(c, "it")
+    with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
+        observe("b", ITEM)
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+        observe(c, ITEM, {"rounds": 1})
+    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions, got dict"):
+        observe(c, ITEM, estimator_options={})
+    assert observe(c, ITEM)[0] is None  # a black image: valid, and no level
+
+
+def test_calibrate_fill_names_the_bad_image():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    with pytest.raises(DTypeError, match=r"`images` must be a sequence \(list or tuple\) of FillImage, got NoneType"):
+        calibrate_fill(c, None)
+    with pytest.raises(DTypeError, match=r"`images\[1\]` must be a FillImage, got str"):
+        calibrate_fill(c, [ITEM, "y.png"])
+    with pytest.raises(DTypeError, match=r"`images\[1\]` \(y.png\): `camera` must be a geolevel Camera, got NoneType"):
+        calibrate_fill(c, [ITEM, replace(ITEM, name="y.png", camera=None)])
+    with pytest.raises(ShapeError, match=r"`images\[0\]` \(x.png\): `image` must be 160x120 as its camera"):
+        calibrate_fill(c, [replace(ITEM, image=np.zeros((10, 10), np.uint8)), ITEM])
+    with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
+        calibrate_fill("b", [ITEM, ITEM])
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+        calibrate_fill(c, [ITEM, ITEM], {"rounds": 1})
+    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions, got dict"):
+        calibrate_fill(c, [ITEM, ITEM], estimator_options={})
+    with pytest.raises(DTypeError, match=r"`images\[0\]` must be a FillImage, got str"):
+        check_volumes(c, ["a.png"], 0.01)
+
+
+def test_check_volumes_takes_images_without_pixels():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    check_volumes(c, [FillImage("a.png", None, None, None, 100e-6)], 0.01)
+    with pytest.raises(DTypeError, match="`volume_sigma` must be a real number, got str"):
+        check_volumes(c, [], "0.01")
