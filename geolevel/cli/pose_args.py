@@ -99,6 +99,7 @@ def load_offset(path) -> np.ndarray:
 def support_plane(args, image, camera):
     """The `Plane` that ``--plane`` asks for, or None without ``--plane``; a failure raises with the reason."""
     from ..conventions import mm_to_m
+    from ..validate import as_scalar
 
     if args.plane is None:
         return None
@@ -108,11 +109,13 @@ def support_plane(args, image, camera):
 
         if not args.depth:
             raise InputError("`--plane depth` needs `--depth D.png` (16-bit, `--depth-scale` mm per unit)")
+        # Checked here: a zero, negative or NaN scale would turn every reading into "no depth".
+        scale = as_scalar("--depth-scale", args.depth_scale, positive=True)
         raw = read_depth_raw(args.depth).astype(np.float64)
         if raw.shape != (camera.height, camera.width):
             raise InputError(f"`--depth` {args.depth} is {raw.shape[1]}x{raw.shape[0]}, the camera's image is "
                              f"{camera.width}x{camera.height}")
-        fit = fit_plane_from_depth(mm_to_m(raw * args.depth_scale), camera, rng=0)
+        fit = fit_plane_from_depth(mm_to_m(raw * scale), camera, rng=0)
     elif args.plane == "board":
         from ..markers import BoardSpec
         from ..pose.board_plane import plane_from_board

@@ -33,15 +33,16 @@ Examples
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..camera import Camera
-from ..errors import InputError, ShapeError, require
+from ..errors import DTypeError, InputError, ShapeError, require
 from ..tolerances import NORM_EPS
 from ..transforms import as_rigid
-from ..validate import as_direction, as_int, as_scalar, choice
+from ..validate import as_direction, as_int, as_points, as_scalar, choice
 
 #: The RANSAC backends of `PlaneOptions.backend`.
 BACKENDS = ("auto", "numpy", "open3d")
@@ -80,7 +81,7 @@ class Plane:
         >>> Plane([0, 0, 1], -1.0).distance(np.array([[0.0, 0.0, 3.0]])).tolist()
         [2.0]
         """
-        return np.asarray(points_in_camera, dtype=np.float64) @ self.normal + self.offset
+        return as_points("points_in_camera", points_in_camera, 3, finite=False) @ self.normal + self.offset
 
     @classmethod
     def from_camera_from_world(cls, camera_from_world) -> Plane:
@@ -104,6 +105,8 @@ class Plane:
         >>> round(Plane([0, 0, 1], 0.0).angle_to(Plane([0, 1, 1], 0.0)), 6)
         0.785398
         """
+        if not isinstance(other, Plane):
+            raise DTypeError(f"`other` must be a Plane, got {type(other).__name__}")
         return float(np.arctan2(np.linalg.norm(np.cross(self.normal, other.normal)), self.normal @ other.normal))
 
 
@@ -267,6 +270,25 @@ def _segment_upward(o3d, P, opt, seed):
     return None, 0
 
 
+def _options(options) -> PlaneOptions:
+    """``options``, or the defaults when None; anything else is an error naming it."""
+    if options is None:
+        return PlaneOptions()
+    if not isinstance(options, PlaneOptions):
+        raise DTypeError(f"`options` must be a PlaneOptions or None, got {type(options).__name__} {options!r}")
+    return options
+
+
+def _generator(rng) -> np.random.Generator:
+    """``np.random.default_rng(rng)`` for None, a non-negative int or a Generator; else an error naming ``rng``."""
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        if isinstance(rng, bool) or not isinstance(rng, (numbers.Integral, np.integer)):
+            raise DTypeError(f"`rng` must be None, a non-negative int or a numpy.random.Generator, got {type(rng).__name__} {rng!r}")
+        if rng < 0:
+            raise InputError(f"`rng` must be None, a non-negative int or a numpy.random.Generator, got {int(rng)}")
+    return np.random.default_rng(rng)
+
+
 def _fit(P, opt, gen, backend):
     if len(P) < 3:
         return PlaneFit(None, "no_plane", f"{len(P)} valid points, 3 needed", backend=backend)
@@ -308,6 +330,9 @@ def fit_plane_ransac(points_in_camera, options: PlaneOptions | None = None, rng=
     ------
     ShapeError
         ``points_in_camera`` is not ``(N, 3)``.
+    DTypeError, InputError
+        ``points_in_camera`` not numeric, ``options`` not a `PlaneOptions`, ``rng`` not None, a
+        non-negative int or a Generator.
     OptionalDependencyError
         ``backend="open3d"`` without open3d installed (the ``depth`` extra).
 
@@ -319,12 +344,27 @@ def fit_plane_ransac(points_in_camera, options: PlaneOptions | None = None, rng=
     >>> (fit.plane.normal.round(9) + 0.0).tolist(), round(fit.plane.offset, 9), fit.backend
     ([0.0, -1.0, 0.0], 0.5, 'numpy')
     """
-    opt = options or PlaneOptions()
-    P = np.asarray(points_in_camera, dtype=np.float64)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise ShapeError(f"`points_in_camera` must be an (N, 3) array, got shape {P.shape}")
+    opt = _options(options)
+    P = as_points("points_in_camera", points_in_camera, 3, finite=False)
+    gen = _generator(rng)
     backend = _resolve_backend(opt.backend)
-    return _fit(P, opt, np.random.default_rng(rng), backend)
+    return _fit(P, opt, gen, backend)
+
+
+def _depth(name, value) -> np.ndarray:
+    """``value`` as an ``(H, W)`` float64 array (not checked for finiteness: NaN is no reading)."""
+    if isinstance(value, (str, bytes)) or hasattr(value, "__fspath__"):
+        raise DTypeError(f"`{name}` must be an (H, W) numeric array of depths (m), got the path {value!r}; read a "
+                         "depth PNG with geolevel.dataset.files.read_depth_raw and scale its units to metres")
+    try:
+        D = None if value is None else np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        D = None
+    if D is None:
+        raise DTypeError(f"`{name}` must be an (H, W) numeric array of depths (m), got {type(value).__name__}")
+    if D.ndim != 2:
+        raise ShapeError(f"`{name}` must be an (H, W) array of depths (m), got shape {D.shape}")
+    return D
 
 
 def fit_plane_from_depth(depth_m, camera: Camera, exclude_mask=None, options: PlaneOptions | None = None, rng=None) -> PlaneFit:
@@ -352,6 +392,9 @@ def fit_plane_from_depth(depth_m, camera: Camera, exclude_mask=None, options: Pl
     ------
     ShapeError
         Depth or mask of another size than the camera's image.
+    DTypeError, InputError
+        ``depth_m`` not a numeric array (a file path: read it first), ``camera`` not a `Camera`,
+        ``options`` not a `PlaneOptions`, ``rng`` not None, a non-negative int or a Generator.
     OptionalDependencyError
         ``backend="open3d"`` without open3d installed (the ``depth`` extra).
 
@@ -362,8 +405,11 @@ def fit_plane_from_depth(depth_m, camera: Camera, exclude_mask=None, options: Pl
     >>> fit_plane_from_depth(np.zeros((24, 32)), cam).status
     'no_depth'
     """
-    opt = options or PlaneOptions()
-    D = np.asarray(depth_m, dtype=np.float64)
+    opt = _options(options)
+    D = _depth("depth_m", depth_m)
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel.Camera, got {type(camera).__name__}")
+    gen = _generator(rng)
     if D.shape != (camera.height, camera.width):
         raise ShapeError(f"`depth_m` must be {camera.height}x{camera.width} like the camera, got {D.shape}")
     backend = _resolve_backend(opt.backend)
@@ -376,7 +422,6 @@ def fit_plane_from_depth(depth_m, camera: Camera, exclude_mask=None, options: Pl
     if not np.any(valid):
         return PlaneFit(None, "no_depth", "no valid depth reading (all zero, or all excluded)", backend=backend)
     ys, xs = np.nonzero(valid)
-    gen = np.random.default_rng(rng)
     if len(xs) > opt.max_points:
         pick = gen.choice(len(xs), opt.max_points, replace=False)
         ys, xs = ys[pick], xs[pick]

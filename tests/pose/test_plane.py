@@ -185,3 +185,80 @@ def test_open3d_backend_skips_a_bigger_wall():
     # Wall pixels next to the table lie within the threshold of it: both refits include them.
     assert a.ok and np.degrees(a.plane.angle_to(gt)) < 0.1 and abs(a.plane.offset - gt.offset) < 1e-3
     assert a.plane.angle_to(b.plane) < BACKENDS_AGREE_RAD and abs(a.plane.offset - b.plane.offset) < BACKENDS_AGREE_M
+
+
+# ---- bad input --------------------------------------------------------------------------------
+
+
+def test_fit_plane_from_depth_bad_arguments_name_the_parameter():
+    from geolevel.errors import DTypeError, InputError
+
+    depth, _ = _table_depth()
+    with pytest.raises(DTypeError, match=r"`depth_m` must be an \(H, W\) numeric array .* got the path 'd.png'; .*read_depth_raw"):
+        fit_plane_from_depth("d.png", CAM)
+    with pytest.raises(DTypeError, match=r"`depth_m` must be an \(H, W\) numeric array .* got NoneType"):
+        fit_plane_from_depth(None, CAM)
+    with pytest.raises(ShapeError, match=r"`depth_m` must be an \(H, W\) array of depths \(m\), got shape \(5,\)"):
+        fit_plane_from_depth(np.zeros(5), CAM)
+    with pytest.raises(DTypeError, match="`camera` must be a geolevel.Camera, got str"):
+        fit_plane_from_depth(depth, "cam")
+    with pytest.raises(DTypeError, match="`options` must be a PlaneOptions or None, got dict"):
+        fit_plane_from_depth(depth, CAM, options={"backend": "numpy"})
+    with pytest.raises(DTypeError, match="`rng` must be None, a non-negative int or a numpy.random.Generator, got str 'a'"):
+        fit_plane_from_depth(depth, CAM, rng="a")
+    with pytest.raises(InputError, match="`rng` must be None, a non-negative int .*, got -1"):
+        fit_plane_from_depth(depth, CAM, rng=-1)
+    with pytest.raises(DTypeError, match="`rng` .* got bool True"):
+        fit_plane_from_depth(depth, CAM, rng=True)
+
+
+def test_rng_accepts_a_seed_or_a_generator_alike():
+    depth, _ = _table_depth()
+    opt = PlaneOptions(backend="numpy")
+    a = fit_plane_from_depth(depth, CAM, options=opt, rng=3)
+    b = fit_plane_from_depth(depth, CAM, options=opt, rng=np.random.default_rng(3))
+    c = fit_plane_from_depth(depth, CAM, options=opt, rng=np.int64(3))
+    for other in (b, c):
+        assert np.array_equal(other.plane.normal, a.plane.normal) and other.plane.offset == a.plane.offset
+
+
+def test_fit_plane_ransac_bad_arguments_name_the_parameter():
+    from geolevel.errors import DTypeError
+
+    with pytest.raises(DTypeError, match="`points_in_camera` must be a numeric array, got str"):
+        fit_plane_ransac("abc")
+    with pytest.raises(DTypeError, match="`options` must be a PlaneOptions or None, got str 'fast'"):
+        fit_plane_ransac(np.zeros((5, 3)), options="fast")
+    with pytest.raises(DTypeError, match="`rng` must be None, a non-negative int"):
+        fit_plane_ransac(np.zeros((5, 3)), rng=1.5)
+
+
+def test_plane_methods_bad_arguments():
+    from geolevel.errors import DTypeError
+
+    p = Plane([0, 0, 1], -1.0)
+    with pytest.raises(DTypeError, match="`points_in_camera` must be a numeric array, got str"):
+        p.distance("abc")
+    with pytest.raises(ShapeError, match=r"`points_in_camera` must be an \(N, 3\) array, got shape \(4, 2\)"):
+        p.distance(np.zeros((4, 2)))
+    assert p.distance(np.zeros((0, 3))).shape == (0,)
+    with pytest.raises(DTypeError, match="`other` must be a Plane, got str"):
+        p.angle_to("x")
+
+
+@pytest.mark.parametrize("scale, message", [(0.0, "must be > 0, got 0.0"), (-1.0, "must be > 0, got -1.0"),
+                                            (float("nan"), "must be finite, got nan")])
+def test_cli_depth_scale_must_be_positive_and_finite(tmp_path, scale, message):
+    from types import SimpleNamespace
+
+    from geolevel.cli.pose_args import support_plane
+    from geolevel.dataset.files import write_depth_raw
+    from geolevel.errors import InputError
+
+    depth, _ = _table_depth()
+    write_depth_raw(tmp_path / "d.png", np.round(depth * 1000).astype(np.uint16))
+    args = SimpleNamespace(plane="depth", depth=str(tmp_path / "d.png"), depth_scale=scale)
+    with pytest.raises(InputError, match=f"`--depth-scale` {message}"):
+        support_plane(args, None, CAM)
+    plane = support_plane(SimpleNamespace(plane="depth", depth=str(tmp_path / "d.png"), depth_scale=1.0), None, CAM)
+    assert abs(plane.offset - 0.4) < 2e-3
