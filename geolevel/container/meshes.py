@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..tolerances import MESH_WELD_M, NORM_EPS
+from ..validate import as_int
 
 #: Face labels: which part of a solid's boundary a face (or a section point) lies on.
 SIDE, BOTTOM, TOP = 0, 1, 2
@@ -33,12 +34,18 @@ def lathe(profile_rz, segments: int) -> tuple[np.ndarray, np.ndarray]:
     vertices : (V, 3) float64 array
     faces : (F, 3) int64 array, outward (counter-clockwise seen from outside)
 
+    Raises
+    ------
+    DTypeError, InputError
+        ``segments`` not an integer >= 3 (fewer segments enclose no volume).
+
     Examples
     --------
     >>> v, f = lathe([(0, 0), (1, 0), (1, 1), (0, 1)], segments=8)
     >>> v.shape, f.shape
     ((18, 3), (32, 3))
     """
+    segments = as_int("segments", segments, minimum=3)
     prof = np.asarray(profile_rz, dtype=np.float64)
     phi = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
     c, s = np.cos(phi), np.sin(phi)

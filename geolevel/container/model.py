@@ -27,7 +27,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import GeometryError, InputError
+from ..errors import DTypeError, GeometryError, InputError
 from ..tolerances import HEIGHT_XTOL_M
 from ..transforms import apply, as_rigid
 from ..validate import as_direction, as_int, as_points, as_scalar
@@ -269,7 +269,9 @@ class Container:
         ((2, 8, 3), 0.052)
         """
         u = as_direction("up", up)
-        return self._wall_points(np.asarray(heights, dtype=np.float64).reshape(-1), u, n)
+        hs = _heights(heights)
+        n = as_int("n", n, minimum=3)  # generators around a closed wall (and a mesh section's loop)
+        return self._wall_points(hs, u, n)
 
     def _wall_points(self, hs, u, n: int = 96):
         """`wall_points` at ``(J,)`` float64 heights ``hs`` for a unit ``(3,)`` array ``u`` (not checked)."""
@@ -325,7 +327,8 @@ class Container:
         return np.array([self.volume(h, up) for h in hs])
 
     def _mesh(self, which: str, solid, segments: int):
-        key = (which, int(segments))
+        segments = _segments(segments)
+        key = (which, segments)
         if key not in self._meshes:
             v, f = solid.mesh(segments)
             v, f = np.array(v, dtype=np.float64), np.array(f, dtype=np.int64)
@@ -351,6 +354,7 @@ class Container:
             For mesh containers, whose wall is their outer mesh minus their inner mesh and has no
             boolean here: render those from `outer_mesh` and `cavity_mesh`.
         """
+        segments = _segments(segments)
         o, c = self.outer, self.cavity
         if isinstance(o, FrustumSolid):
             prof = [(0.0, o.z0), (o.r0, o.z0), (o.r1, o.z1), (c.r1, c.z1), (c.r0, c.z0), (0.0, c.z0)]
@@ -368,12 +372,30 @@ class Container:
         """Closed mesh of the liquid body at ``height`` (cavity below the level surface)."""
         u = as_direction("up", up)
         h = self._check_height(height, u)
-        v, f = self.cavity.mesh(segments)
+        v, f = self.cavity.mesh(_segments(segments))
         return meshes.clip_below(v, f, u, self._inner_bottom(u) + h)
 
     def to_model(self, points_in_container) -> np.ndarray:
         """Points from the container frame to the BOP model frame (m)."""
         return apply(self.model_from_container, points_in_container)
+
+
+def _segments(segments) -> int:
+    """``segments`` around the axis of a mesh of revolution: an int >= 3 (fewer enclose no volume)."""
+    return as_int("segments", segments, minimum=3)
+
+
+def _heights(heights) -> np.ndarray:
+    """``heights`` (m; a number or an array of any shape) as a flat finite float64 array."""
+    if isinstance(heights, (str, bytes)) or heights is None:
+        raise DTypeError(f"`heights` must be a number or an array of numbers (m), got {type(heights).__name__} {heights!r}")
+    try:
+        hs = np.asarray(heights, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise DTypeError(f"`heights` must be a number or an array of numbers (m), got {type(heights).__name__}") from None
+    if not np.all(np.isfinite(hs)):
+        raise InputError(f"`heights` must be finite, got {int(np.sum(~np.isfinite(hs)))} non-finite values")
+    return hs
 
 
 def _opening_min(cavity, u) -> float:

@@ -36,14 +36,16 @@ Examples
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from ..conventions import ML_PER_M3, MM_PER_M
-from ..errors import GeometryError, InputError, MissingFileError
+from ..errors import DTypeError, GeometryError, InputError, MissingFileError, ShapeError
 from ..tolerances import RIGID_ATOL, VOLUME_TABLE_RTOL
-from ..validate import as_scalar
+from ..transforms import as_rigid
+from ..validate import as_points, as_scalar
 from .model import UPRIGHT, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid
 
@@ -75,6 +77,15 @@ def _name(name) -> str:
     if not isinstance(name, str) or not name.strip():
         raise InputError(f"`name` must be a non-empty string, got {name!r}")
     return name
+
+
+def _extra(extra) -> dict:
+    """A copy of ``extra`` (the entry's other fields; None is none), which must be a mapping."""
+    if extra is None:
+        return {}
+    if not isinstance(extra, Mapping):
+        raise DTypeError(f"`extra` must be a dict of the entry's other fields, or None, got {type(extra).__name__} {extra!r}")
+    return dict(extra)
 
 
 def _default_placement(height_m: float) -> np.ndarray:
@@ -115,6 +126,7 @@ def frustum(name, *, bottom_outer_radius, top_outer_radius, height, wall, bottom
     0.03799
     """
     name = _name(name)
+    extra = _extra(extra)
     dims = {}
     fields = ("outer_radius", "height", "wall", "bottom") if _kind == "cylinder" else FIELDS["frustum"]
     vals = {"outer_radius": bottom_outer_radius, "bottom_outer_radius": bottom_outer_radius,
@@ -137,7 +149,7 @@ def frustum(name, *, bottom_outer_radius, top_outer_radius, height, wall, bottom
     outer = FrustumSolid(0.0, H, R0, R1)
     cavity = FrustumSolid(b, H, r_at_b - dr, R1 - dr)
     spec = _spec_from(name, _kind, dims, extra)
-    return Container(name, _kind, outer, cavity, spec, _placement(extra, H))
+    return Container(name, _kind, outer, cavity, spec, _placement(name, extra, H))
 
 
 def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -> Container:
@@ -154,6 +166,7 @@ def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -
     115.21
     """
     name = _name(name)
+    extra = _extra(extra)
     dims = {k: _metres(repr(name), k, v) for k, v in zip(FIELDS["box"], (width, depth, height, wall, bottom))}
     W, D, H, w, b = (dims[k] for k in FIELDS["box"])
     for key, size in (("width", W), ("depth", D)):
@@ -165,10 +178,9 @@ def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -
         raise GeometryError(f"{name!r}: `bottom` + `wall` ({(b + w) * MM_PER_M:g} mm) must be less than `height` ({H * MM_PER_M:g} mm)")
     outer = BoxSolid.make(W / 2, D / 2, 0.0, H)
     cavity = BoxSolid.make(W / 2 - w, D / 2 - w, b, H - w if closed else H, opening=not closed)
-    extra = dict(extra or {})
     if closed:
         extra["closed"] = True
-    return Container(name, "box", outer, cavity, _spec_from(name, "box", dims, extra), _placement(extra, H))
+    return Container(name, "box", outer, cavity, _spec_from(name, "box", dims, extra), _placement(name, extra, H))
 
 
 def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *, extra=None, source="mesh") -> Container:
@@ -177,14 +189,20 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     Raises
     ------
     GeometryError
-        A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh.
+        A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh;
+        faces that index no vertex.
+    ShapeError, DTypeError, InputError
+        Vertices not a finite ``(V, 3)`` array, faces not an ``(F, 3)`` integer array.
     """
     name = _name(name)
+    extra = _extra(extra)
     import trimesh
 
     solids = []
     for label, v, f in (("outer", outer_vertices, outer_faces), ("inner", inner_vertices, inner_faces)):
-        m = trimesh.Trimesh(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64), process=True)
+        v = as_points(f"{label}_vertices", v, 3)
+        f = _faces(name, label, f, len(v), source)
+        m = trimesh.Trimesh(v, f, process=True)
         if not m.is_watertight:
             raise GeometryError(f"{name!r}: the {label} mesh ({source}) is not watertight (closed); close it before use")
         if not m.is_winding_consistent or m.volume <= 0:
@@ -196,9 +214,35 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     tol = 1e-6
     if np.any(lo_c < lo_o - tol) or np.any(hi_c > hi_o + tol):
         raise GeometryError(f"{name!r}: the inner mesh ({source}) extends outside the outer mesh's bounds")
-    spec = dict(extra or {})
+    spec = dict(extra)
     spec.update({"kind": "mesh", "name": name})
-    return Container(name, "mesh", outer, cavity, spec, _placement(extra, float(hi_o[2])))
+    return Container(name, "mesh", outer, cavity, spec, _placement(name, extra, float(hi_o[2])))
+
+
+def _faces(name, label, faces, n_vertices: int, source: str) -> np.ndarray:
+    """``faces`` as an ``(F, 3)`` int64 array whose entries index the ``n_vertices`` vertices."""
+    key = f"`{label}_faces`"
+    if isinstance(faces, (str, bytes)) or faces is None:
+        raise DTypeError(f"{key} must be an (F, 3) integer array, got {type(faces).__name__}")
+    try:
+        arr = np.asarray(faces)
+    except (TypeError, ValueError) as err:
+        raise DTypeError(f"{key} must be an (F, 3) integer array, got {type(faces).__name__}") from err
+    if arr.size == 0 and arr.ndim in (1, 2):
+        arr = arr.reshape(0, 3)  # [] is float64 to numpy; no faces is "not watertight" below
+    # Floats holding whole numbers (a text file read as floats) index as before; 1.5 would truncate.
+    integral = arr.dtype.kind in "iu" or (arr.dtype.kind == "f" and bool(np.all(np.isfinite(arr) & (arr == np.round(arr)))))
+    if not integral:
+        raise DTypeError(f"{key} must be an (F, 3) integer array, got dtype {arr.dtype}"
+                         + (" with non-integral values" if arr.dtype.kind == "f" else ""))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ShapeError(f"{key} must be an (F, 3) integer array, got shape {arr.shape}")
+    bad = (arr < 0) | (arr >= n_vertices)
+    if np.any(bad):
+        i = int(np.argmax(bad.any(axis=1)))
+        raise GeometryError(f"{name!r}: {key} ({source}) must index the {n_vertices} {label} vertices (0 to "
+                            f"{n_vertices - 1}), got face {i} {arr[i].tolist()}")
+    return arr.astype(np.int64)
 
 
 def from_spec(entry: dict, *, base_dir=None, source: str = "container entry") -> Container:
@@ -400,15 +444,31 @@ def _spec_from(name, kind, dims_m, extra) -> dict:
     return spec
 
 
-def _placement(extra, height_m) -> np.ndarray:
-    raw = (extra or {}).get("model_from_container")
+def _placement(name, extra, height_m) -> np.ndarray:
+    """``model_from_container`` (m) from ``extra``'s 16 numbers (row-major 4x4, mm), or the default."""
+    raw = extra.get("model_from_container")
     if raw is None:
         return _default_placement(height_m)
-    T = np.asarray(raw, dtype=np.float64).reshape(4, 4).copy()
+    what = f"{name!r}: `model_from_container` must be 16 numbers (a row-major 4x4 rigid transform, mm)"
+    if isinstance(raw, (str, bytes, Mapping)):
+        raise GeometryError(f"{what}, got {type(raw).__name__} {raw!r}")
+    try:
+        arr = np.asarray(raw)
+    except (TypeError, ValueError):
+        raise GeometryError(f"{what}, got {type(raw).__name__}") from None
+    if arr.dtype.kind not in "iuf" or arr.shape not in ((16,), (4, 4)):
+        got = f"shape {arr.shape}" if arr.dtype.kind in "iuf" else f"{arr.size} values of dtype {arr.dtype}"
+        raise GeometryError(f"{what}, got {got}")
+    T = arr.astype(np.float64).reshape(4, 4).copy()
     T[:3, 3] /= MM_PER_M
+    if not np.all(np.isfinite(T)):
+        raise GeometryError(f"{what}, got non-finite values {arr.reshape(16).tolist()}")
     if np.abs(T[3] - [0, 0, 0, 1]).max() > RIGID_ATOL:
-        raise GeometryError(f"`model_from_container` must end with row [0, 0, 0, 1], got {T[3].tolist()}")
-    return T
+        raise GeometryError(f"{name!r}: `model_from_container` must end with row [0, 0, 0, 1], got {T[3].tolist()}")
+    try:
+        return as_rigid("model_from_container", T)
+    except InputError as err:
+        raise GeometryError(f"{name!r}: {err}") from None
 
 
 def _mesh_from_files(name, entry, base_dir, extra, source) -> Container:
@@ -417,6 +477,8 @@ def _mesh_from_files(name, entry, base_dir, extra, source) -> Container:
     base = Path(base_dir) if base_dir is not None else Path(".")
     loaded = []
     for key in ("outer", "inner"):
+        if not isinstance(entry[key], str) or not entry[key].strip():
+            raise GeometryError(f"{source}: {name!r}: `{key}` must be a non-empty string (a mesh file path), got {entry[key]!r}")
         path = base / entry[key]
         if not path.is_file():
             raise MissingFileError(f"{source}: {name!r}: `{key}` mesh file {path} does not exist")

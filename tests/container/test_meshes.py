@@ -166,3 +166,15 @@ def test_clip_below_is_closed_and_exact(rng):
         assert m.is_watertight and m.is_winding_consistent
         assert (v2 @ u).max() <= c + 1e-12
         assert m.volume == pytest.approx(meshes.volume_below(v, f, u, c), rel=1e-12)
+
+
+def test_lathe_segments_must_be_an_integer_of_at_least_3():
+    from geolevel.errors import DTypeError, InputError
+
+    prof = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    with pytest.raises(InputError, match="`segments` must be >= 3, got -1"):
+        meshes.lathe(prof, -1)
+    with pytest.raises(InputError, match="`segments` must be >= 3, got 2"):
+        meshes.lathe(prof, 2)
+    with pytest.raises(DTypeError, match="`segments` must be an integer"):
+        meshes.lathe(prof, "8")

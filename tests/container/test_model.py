@@ -442,3 +442,31 @@ def test_model_frame_and_spec_fields(tube):
     assert tube.material is None and tube.nominal_capacity_ml is None
     with pytest.raises(TypeError):
         tube.spec["kind"] = "box"  # read-only mapping
+
+
+def test_mesh_segments_must_be_an_integer_of_at_least_3(tube, flask):
+    for method in (tube.outer_mesh, tube.cavity_mesh, tube.wall_mesh, flask.outer_mesh):
+        with pytest.raises(InputError, match="`segments` must be >= 3, got -1"):
+            method(-1)
+        with pytest.raises(InputError, match="`segments` must be >= 3, got 0"):
+            method(0)
+        with pytest.raises(DTypeError, match="`segments` must be an integer, got float 2.5"):
+            method(2.5)
+    with pytest.raises(InputError, match="`segments` must be >= 3, got 2"):
+        tube.liquid_mesh(0.01, segments=2)
+    v, f = tube.outer_mesh(3)  # a triangular prism: the fewest that enclose a volume
+    assert trimesh.Trimesh(v, f).volume > 0
+
+
+def test_wall_points_bad_heights_and_n(tube, flask):
+    for c in (tube, flask):
+        with pytest.raises(DTypeError, match="`heights` must be a number or an array of numbers \\(m\\), got str 'a'"):
+            c.wall_points("a")
+        with pytest.raises(InputError, match="`heights` must be finite, got 1 non-finite values"):
+            c.wall_points([0.01, np.nan])
+        with pytest.raises(InputError, match="`n` must be >= 3, got 0"):
+            c.wall_points(0.01, n=0)
+        with pytest.raises(DTypeError, match="`n` must be an integer"):
+            c.wall_points(0.01, n=8.0)
+    p, nrm = tube.wall_points(0.01, n=3)
+    assert p.shape == nrm.shape == (1, 3, 3)

@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from geolevel.container import box, cylinder, from_mesh, from_spec, frustum, meshes, to_spec
-from geolevel.errors import GeometryError, InputError, MissingFileError
+from geolevel.errors import DTypeError, GeometryError, InputError, MissingFileError, ShapeError
 
 
 def lathe_cup(r_out=0.03, r_top=0.04, height=0.1, wall=0.002, bottom=0.005, segments=64):
@@ -393,3 +393,63 @@ def test_volume_table_tolerates_its_rounding_only():
     entry["volume_table"]["volume_ml"][1] += 2e-4
     with pytest.raises(GeometryError, match="row 1"):
         from_spec(entry)
+
+
+# ---- bad input ------------------------------------------------------------------------------
+
+CYL = {"kind": "cylinder", "name": "c", "outer_radius": 20, "height": 100, "wall": 1, "bottom": 2}
+
+
+@pytest.mark.parametrize(
+    "value, got",
+    [([0.0] * 15, r"shape \(15,\)"), ([1, 2, 3], r"shape \(3,\)"), ("eye", "str 'eye'"), ([None] * 16, "16 values of dtype object"),
+     ([True] * 16, "16 values of dtype bool"), ([float("nan")] * 16, "non-finite")],
+)
+def test_model_from_container_must_be_16_numbers(value, got):
+    with pytest.raises(GeometryError, match=rf"c.json: 'c': `model_from_container` must be 16 numbers \(a row-major 4x4 rigid transform, mm\), got {got}"):
+        from_spec({**CYL, "model_from_container": value}, source="c.json")
+    with pytest.raises(GeometryError, match=rf"^'c': `model_from_container` must be 16 numbers .*, got {got}"):
+        cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002, extra={"model_from_container": value})
+
+
+def test_model_from_container_as_4x4_is_accepted_and_must_be_rigid():
+    c = from_spec({**CYL, "model_from_container": np.eye(4).tolist()})
+    np.testing.assert_array_equal(c.model_from_container, np.eye(4))
+    reflect = np.diag([1.0, 1.0, -1.0, 1.0]).reshape(16).tolist()
+    with pytest.raises(GeometryError, match=r"c.json: 'c': `model_from_container` must be a proper rotation"):
+        from_spec({**CYL, "model_from_container": reflect}, source="c.json")
+
+
+@pytest.mark.parametrize("build", [
+    lambda extra: cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002, extra=extra),
+    lambda extra: frustum("c", bottom_outer_radius=0.02, top_outer_radius=0.03, height=0.1, wall=0.001, bottom=0.002, extra=extra),
+    lambda extra: box("b", width=0.06, depth=0.025, height=0.09, wall=0.001, bottom=0.001, extra=extra),
+    lambda extra: from_mesh("m", *lathe_cup(), extra=extra),
+], ids=["cylinder", "frustum", "box", "mesh"])
+def test_extra_must_be_a_dict(build):
+    with pytest.raises(DTypeError, match=r"`extra` must be a dict of the entry's other fields, or None, got list \[1, 2\]"):
+        build([1, 2])
+    assert build({"material": "glass"}).material == "glass"
+
+
+@pytest.mark.parametrize("value", [5, "", "  ", None, ["cup.ply"]])
+def test_mesh_entry_file_fields_must_be_non_empty_strings(tmp_path, value):
+    entry = {"kind": "mesh", "name": "cup", "outer": value, "inner": "cup_inner.stl"}
+    with pytest.raises(GeometryError, match=r"containers.json: 'cup': `outer` must be a non-empty string \(a mesh file path\), got"):
+        from_spec(entry, base_dir=tmp_path, source="containers.json")
+
+
+def test_from_mesh_faces_must_index_the_vertices():
+    vo, fo, vi, fi = lathe_cup()
+    with pytest.raises(GeometryError, match=rf"'cup': `outer_faces` \(mesh\) must index the {len(vo)} outer vertices \(0 to {len(vo) - 1}\), got face 0"):
+        from_mesh("cup", vo, np.where(fo == fo[0, 0], len(vo), fo), vi, fi)
+    with pytest.raises(GeometryError, match="`inner_faces` .* must index the .* inner vertices"):
+        from_mesh("cup", vo, fo, vi, np.where(fi == fi[0, 0], -1, fi))  # -1 would wrap to the last vertex
+    with pytest.raises(DTypeError, match="`outer_faces` must be an \\(F, 3\\) integer array, got dtype float64 with non-integral"):
+        from_mesh("cup", vo, fo + 0.5, vi, fi)
+    with pytest.raises(ShapeError, match=r"`outer_faces` must be an \(F, 3\) integer array, got shape \(\d+, 2\)"):
+        from_mesh("cup", vo, fo[:, :2], vi, fi)
+    with pytest.raises(ShapeError, match=r"`inner_vertices` must be an \(N, 3\) array"):
+        from_mesh("cup", vo, fo, vi[:, :2], fi)
+    # Whole-number float faces (a text file read as floats) index as integers did.
+    assert from_mesh("cup", vo, fo.astype(float), vi, fi).capacity() == from_mesh("cup", vo, fo, vi, fi).capacity()
