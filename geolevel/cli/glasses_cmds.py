@@ -31,6 +31,7 @@ def glass_dict(est, bbox) -> dict:
         "taper_deg": None if est.taper is None else float(np.degrees(est.taper)),
         "liquid_h_mm": mm(est.liquid_height), "fill_fraction": est.fill_fraction,
         "volume_ml": None if est.volume is None else est.volume * 1e6,
+        "volume_std_ml": None if est.std.get("volume") is None else est.std["volume"] * 1e6,
         "free_volume_75_ml": None if est.free_volume(0.75) is None else est.free_volume(0.75) * 1e6,
         "pour_target_mm": None if est.pour_target is None else [float(v) * 1e3 for v in est.pour_target],
         "camera_from_container": T,

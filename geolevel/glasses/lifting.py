@@ -105,6 +105,10 @@ class LiftOptions:
     bottom : float
         Bottom thickness (m) assumed, 7 mm: the middle of pressed tumblers' 4-11 mm. Its error
         moves the liquid height one for one.
+    bottom_std : float
+        Spread (m) of real bottoms about ``bottom``, for the volume's uncertainty
+        (``std["volume"]``, `geolevel.glasses.result.liquid_volume_std`): 2 mm, that of a
+        uniform 4-11 mm.
     meniscus : float
         Height (m) of the visible liquid line above the flat level (2.125 mm: where the meniscus
         of water on glass is seen, `geolevel.physics.meniscus_seen`); set 0 for liquids that do
@@ -141,6 +145,7 @@ class LiftOptions:
 
     wall: float = 2.0e-3
     bottom: float = 7.0e-3
+    bottom_std: float = 2.0e-3
     meniscus: float = meniscus_seen("glass")
     robust_scale_px: float = 2.0
     pixel_sigma: float = 1.5
@@ -161,6 +166,7 @@ class LiftOptions:
                      "taper_prior_std", "max_rms_px", "max_axis_angle"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
         object.__setattr__(self, "meniscus", as_scalar("meniscus", self.meniscus, nonnegative=True))
+        object.__setattr__(self, "bottom_std", as_scalar("bottom_std", self.bottom_std, nonnegative=True))
         object.__setattr__(self, "taper_prior", as_scalar("taper_prior", self.taper_prior))
         object.__setattr__(self, "iterations", as_int("iterations", self.iterations, minimum=1))
         if self.meniscus > MAX_MENISCUS:
@@ -834,6 +840,9 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
     conf = math.exp(-rms / (2 * opt.robust_scale_px)) * (0.8 if taper_status == R.PRIOR else 1.0) * float(evidence.score)
     if qs["liquid"] == R.WEAK:
         conf *= WEAK_LIQUID_CONFIDENCE
+    std["bottom"] = opt.bottom_std
+    if volume is not None:
+        std["volume"] = R.volume_std(r1, h, th, opt.wall, opt.bottom, liquid_h, std, diagnostics["correlation"], opt.bottom_std, std_z)
     diagnostics["lift_ms"] = (time.perf_counter() - t0) * 1e3
     return GlassEstimate(status=R.OK, reason="", confidence=_clamp(conf, 0.0, 1.0), radius=r1, bottom_radius=r0, height=h,
                          taper=th, wall=opt.wall, bottom=opt.bottom, contact_height=z_c, liquid_height=liquid_h,

@@ -96,7 +96,7 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         qr["liquid"] = f"no liquid line: {why}; empty, brimful or hidden"
         kp = est.keypoints.copy()
         kp[4] = np.nan
-        std = {k: v for k, v in est.std.items() if k != "contact_height"}
+        std = {k: v for k, v in est.std.items() if k not in ("contact_height", "volume")}
         conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), R.NOT_SEEN)
         return replace(est, confidence=conf, liquid_height=None, volume=None, fill_fraction=None, contact_height=None, keypoints=kp,
                        std=std, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
@@ -111,8 +111,13 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     qs["liquid"] = R.FITTED if lv.confidence >= WEAK_CONTACT_LINE_CONFIDENCE else R.WEAK
     qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:g} mm assumed"
     conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), qs["liquid"])
+    # The volume's std from the geometry and the assumed bottom; the contact line's own error
+    # has no per-reading estimate (its confidence says how sure it is), so it is not in it.
+    std = {k: v for k, v in est.std.items() if k != "contact_height"}
+    std["volume"] = R.volume_std(est.radius, est.height, est.taper, est.wall, est.bottom, float(lv.height), est.std,
+                                 est.diagnostics.get("correlation", {}), est.std.get("bottom", 0.0), 0.0)
     return replace(est, confidence=conf, liquid_height=lv.height, volume=lv.volume, fill_fraction=lv.fill_fraction, contact_height=z_contact,
-                   keypoints=kp, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
+                   keypoints=kp, std=std, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
 
 
 def relevel_confidence(confidence: float, old_liquid: str | None, new_liquid: str) -> float:

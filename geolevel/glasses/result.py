@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,7 +62,8 @@ class GlassEstimate:
         The keypoints the fit was given (NaN rows missing).
     std : dict of str to float
         One-sigma uncertainties from the fit's Jacobian (``radius``, ``height``, ``taper``,
-        ``x``, ``y`` in m/rad; ``contact_height``).
+        ``x``, ``y`` in m/rad; ``contact_height``); ``bottom``, the assumed bottom's spread
+        (`LiftOptions.bottom_std`); ``volume`` (m^3) when there is one (`liquid_volume_std`).
     quantity_status : dict of str to str
         Per quantity: `FITTED`, `WEAK`, `PRIOR`, `ASSUMED` or `NOT_SEEN`, with
         ``quantity_reason`` saying why.
@@ -140,6 +142,65 @@ class GlassEstimate:
             return None
         c = self.to_container()
         return max(0.0, c.volume(t * c.max_height()) - self.volume)
+
+
+def _liquid_frustum_volume(r1: float, h: float, taper: float, wall: float, bottom: float, z_level: float) -> float:
+    """Volume (m^3) between the inner bottom and ``z_level`` (m above the outer bottom) of a frustum glass.
+
+    The inner radius at height ``z`` is the outer one less the wall measured normal to itself,
+    ``r1 - (h - z) tan(taper) - wall sqrt(1 + tan^2)``, as `geolevel.container.frustum` builds it.
+    """
+    t = math.tan(taper)
+    dr = wall * math.sqrt(1.0 + t * t)
+    ra, rb = r1 - (h - bottom) * t - dr, r1 - (h - z_level) * t - dr
+    return math.pi / 3.0 * (z_level - bottom) * (ra * ra + ra * rb + rb * rb)
+
+
+def liquid_volume_std(est: GlassEstimate, bottom_std: float, level_std: float = 0.0) -> float:
+    """Standard deviation (m^3) of an estimate's liquid volume, from its geometry, bottom and level.
+
+    First-order propagation (`volume_std`) of the fitted rim radius, height and taper with
+    their correlations (``est.std``, ``est.diagnostics["correlation"]``), the assumed bottom
+    thickness (``bottom_std``, m) and the seen level's height (``level_std``, m). NaN when there
+    is no volume; inf when an input's std is.
+
+    Examples
+    --------
+    >>> est = GlassEstimate(status=OK, radius=0.04, height=0.1, taper=0.0, wall=0.002, bottom=0.007,
+    ...                     liquid_height=0.02, volume=0.0, std={"radius": 0.0, "height": 0.0, "taper": 0.0})
+    >>> round(liquid_volume_std(est, 0.002) * 1e6, 2)            # pi r_in^2 x 2 mm, r_in 38 mm
+    9.07
+    """
+    if not est.ok or est.liquid_height is None or est.volume is None:
+        return float("nan")
+    return volume_std(est.radius, est.height, est.taper, est.wall, est.bottom, est.liquid_height, est.std,
+                      est.diagnostics.get("correlation", {}), bottom_std, level_std)
+
+
+def volume_std(r1, h, taper, wall, bottom, liquid_height, std, correlation, bottom_std, level_std) -> float:
+    """`liquid_volume_std` on plain values: ``std`` with ``radius``, ``height``, ``taper`` (m, rad).
+
+    The liquid line is what is seen, at ``bottom + liquid_height`` above the outer bottom: a
+    thicker bottom leaves less liquid below the same line (``-A(bottom)`` per metre). The wall
+    is left out: assumed too, its error changes the volume by the inner perimeter times it
+    times the height, a few percent at most.
+    """
+    p = [r1, h, taper, bottom, bottom + liquid_height]
+    sd = np.array([std.get("radius", 0.0), std.get("height", 0.0), std.get("taper", 0.0), bottom_std, level_std])
+    if not np.all(np.isfinite(sd)):
+        return float("inf")
+    corr = np.eye(5)
+    for (i, j), key in (((0, 2), "taper_radius"), ((1, 2), "taper_height"), ((0, 1), "radius_height")):
+        corr[i, j] = corr[j, i] = correlation.get(key, 0.0)
+    grad = np.empty(5)
+    for k in range(5):
+        step = 1e-6 if k == 2 else 1e-6 * max(abs(p[k]), 1e-3)
+        hi, lo = list(p), list(p)
+        hi[k] += step
+        lo[k] -= step
+        grad[k] = (_liquid_frustum_volume(*hi[:3], wall, *hi[3:]) - _liquid_frustum_volume(*lo[:3], wall, *lo[3:])) / (2 * step)
+    g = grad * sd
+    return float(math.sqrt(max(float(g @ corr @ g), 0.0)))
 
 
 def failure(status: str, reason: str, observed=None) -> GlassEstimate:

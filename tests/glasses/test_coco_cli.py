@@ -96,6 +96,7 @@ def test_no_glass_and_the_command(tmp_path):
     assert len(out["camera_from_container"]) == 16
     # The level's own confidence only where the contact line read it.
     assert (out["level_confidence"] is None) == (out["level_source"] != "contact_line")
+    assert (out["volume_std_ml"] is None) == (out["volume_ml"] is None)
     assert (tmp_path / "ov.png").is_file()
 
 

@@ -12,6 +12,7 @@ from geolevel.errors import DTypeError, InputError
 from geolevel.glasses.evidence import GlassEvidence
 from geolevel.glasses.lifting import LiftOptions, glass_keypoints, glass_pose, lift_glass
 from geolevel.glasses.model import outline_points
+from geolevel.glasses.result import liquid_volume_std
 from geolevel.pose import Plane
 
 CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
@@ -127,6 +128,10 @@ def test_results_and_helpers():
     assert np.allclose(est.pour_target, T[:3, :3] @ [0, 0, 0.11] + T[:3, 3], atol=1e-6)
     with pytest.raises(InputError, match="target_fraction"):
         est.free_volume(1.5)
+    # The volume's std: the fit's (1.5 px keypoint noise), the contact height's and the assumed bottom's.
+    assert est.std["bottom"] == LiftOptions().bottom_std
+    assert est.std["volume"] == pytest.approx(liquid_volume_std(est, est.std["bottom"], est.std["contact_height"]))
+    assert est.std["volume"] > math.pi * c.cavity.r0**2 * est.std["bottom"]
 
 
 def test_invalid_arguments_raise():
