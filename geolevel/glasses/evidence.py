@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, ShapeError
-from ..validate import as_points
+from ..validate import as_matrix, as_points, as_scalar
 from .model import KEYPOINT_NAMES
 
 
@@ -53,19 +53,20 @@ class GlassEvidence:
     score: float = 1.0
 
     def __post_init__(self):
-        kp = np.asarray(self.keypoints, dtype=np.float64)
+        kp = as_points("keypoints", self.keypoints, 2, finite=False)  # NaN rows: missing keypoints
         if kp.shape != (5, 2):
             raise ShapeError(f"`keypoints` must be a (5, 2) array, got {kp.shape}")
         if np.any(np.isinf(kp)):
             raise InputError("`keypoints` must be finite or NaN (missing), got inf")
-        object.__setattr__(self, "keypoints", kp.copy())
+        object.__setattr__(self, "keypoints", kp)
         for name in ("rim_points", "base_points", "side_points", "liquid_points"):
             object.__setattr__(self, name, as_points(name, getattr(self, name), 2))
         if self.bbox is not None:
-            b = np.asarray(self.bbox, dtype=np.float64)
-            if b.shape != (4,):
-                raise ShapeError(f"`bbox` must be [x, y, w, h], got shape {b.shape}")
-            object.__setattr__(self, "bbox", b)
+            object.__setattr__(self, "bbox", as_matrix("bbox", self.bbox, (4,)))
+        score = as_scalar("score", self.score)
+        if not 0.0 <= score <= 1.0:
+            raise InputError(f"`score` must be in [0, 1], got {score}")
+        object.__setattr__(self, "score", score)
 
     @property
     def has_keypoint(self) -> np.ndarray:
@@ -97,6 +98,6 @@ class GlassEvidence:
             kp = np.full((5, 2), np.nan)
             for k, v in keypoints.items():
                 if v is not None:
-                    kp[KEYPOINT_NAMES.index(k)] = np.asarray(v, dtype=np.float64).reshape(2)
+                    kp[KEYPOINT_NAMES.index(k)] = as_matrix(f"keypoints[{k!r}]", v, (2,))
             return cls(kp, **kwargs)
-        return cls(np.asarray(keypoints, dtype=np.float64), **kwargs)
+        return cls(keypoints, **kwargs)
