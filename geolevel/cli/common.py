@@ -9,11 +9,9 @@ import time
 
 def write_text(path, text: str) -> None:
     """Write ``text`` and a newline to ``path``, creating its folder (as the image outputs do)."""
-    from pathlib import Path
+    from ..dataset.files import output_path
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text + "\n")
+    output_path(path).write_text(text + "\n")
 
 
 def table(rows: list[list[str]]) -> str:

@@ -8,16 +8,23 @@ from .common import Progress, size_arg, table
 def cmd_synth(args) -> int:
     """Render a dataset of random scenes (needs the `render` extra)."""
     from .. import catalog
+    from ..errors import InputError
     from ..synth.render import RenderOptions, render_dataset
     from ..synth.scene import SceneOptions
 
+    if args.scenes < 1:
+        raise InputError(f"--scenes must be >= 1, got {args.scenes}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if args.max_containers is not None and args.max_containers < 1:
+        raise InputError(f"--max-containers must be >= 1, got {args.max_containers}")
     names = args.containers or [n for n in catalog.names()]
     containers = {k + 1: catalog.load(n) for k, n in enumerate(sorted(names))}
     kw = {}
     for key in ("lightings", "tables", "backgrounds", "liquids"):
         if getattr(args, key):
             kw[key] = tuple(getattr(args, key))
-    if args.max_containers:
+    if args.max_containers is not None:
         kw["max_containers"] = args.max_containers
     w, h = args.size
     if args.fill_ml:
@@ -87,6 +94,10 @@ def cmd_show(args) -> int:
                 rows.append([frame.scene, str(frame.im_id), str(inst.gt_idx), inst.container.name, str(t.liquid),
                              f"{t.height * 1e3:.2f}", f"{vol * 1e6:.2f}", f"{100 * vol / cap:.1f}", str(len(line))])
             write_rgb(out / split / frame.scene / f"{frame.im_id:06d}.png", img)
+    if len(rows) == 1:
+        from ..errors import DatasetError
+
+        raise DatasetError(f"{args.dataset}: no annotated containers in split {args.split or ', '.join(splits) or '(none)'}: nothing to show")
     print(table(rows))
     print(f"overlays written under {out}/ (green: contact line as seen through the wall, red: pinhole projection, "
           f"yellow: visible silhouette)")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import DatasetError
 from .common import table, write_text
 
 
@@ -124,8 +125,11 @@ def cmd_demo(args) -> int:
                              f"{e.confidence:.2f}", e.status])
                 results.append({"split": split, "scene": frame.scene, "im_id": frame.im_id, "gt_idx": inst.gt_idx,
                                 "true_h_mm": None if gt is None else gt * 1e3, **_result_dict(inst.container, e)})
-    print(table(rows))
     n = len(rows) - 1
+    if n == 0:
+        raise DatasetError(f"{args.dataset}: no containers in split {args.split or ', '.join(ds.splits()) or '(none)'}: "
+                           "nothing to estimate (scene folders hold scene_gt.json and rgb/)")
+    print(table(rows))
     summary = {"instances": n, "statuses": statuses, "median_abs_err_mm": float(np.median(errs)) if errs else None,
                "p95_abs_err_mm": float(np.percentile(errs, 95)) if errs else None,
                "mape": float(np.mean(rel)) if rel else None, "median_ms_per_container": float(np.median(times) * 1e3) if times else None}
@@ -142,28 +146,33 @@ def cmd_demo(args) -> int:
 def cmd_eval(args) -> int:
     """Estimate every annotated instance of a split and score it; JSON results and a report."""
     from ..dataset import Dataset
+    from ..dataset.files import output_path
     from ..evaluation import evaluate
     from ..report import markdown_report
     from .common import Progress
 
+    for path in (args.json, args.report):  # before the run, not after it
+        if path:
+            output_path(path)
     run = evaluate(Dataset(args.dataset), args.split, progress=Progress("eval"), workers=args.workers, pose=args.pose)
+    if not run.instances:
+        raise DatasetError(f"{args.dataset}: no annotated containers in split {args.split!r}: nothing to score")
     results = {"dataset": str(args.dataset), "split": args.split, "pose_source": args.pose,
                "instances": run.instances, "metrics": run.metrics}
     if args.json:
         write_text(args.json, json.dumps(results, indent=1, default=float))
     plots = {}
     if args.report:
-        from ..dataset.files import write_rgb
+        from ..dataset.files import output_path, write_rgb
         from ..report_plots import error_plots
 
-        rep = Path(args.report)
-        rep.parent.mkdir(parents=True, exist_ok=True)
+        rep = output_path(args.report)  # checked before the plots are written beside it
         for name, img in error_plots(run.instances).items():
             write_rgb(rep.with_name(f"{rep.stem}_{name}.png"), img)
             plots[name] = f"{rep.stem}_{name}.png"
     report = markdown_report(results, str(args.dataset), args.split, plots=plots)
     if args.report:
-        rep.write_text(report + "\n")
+        write_text(rep, report)
     print(report)
     return 0
 

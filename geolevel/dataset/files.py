@@ -40,6 +40,29 @@ def read_rgb(path) -> np.ndarray:
 JPEG_QUALITY = 95
 
 
+def output_path(path) -> Path:
+    """``path`` as a file to write: its folder created, an error naming it if it is a folder or a file is in the way.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> output_path(tempfile.mkdtemp())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DatasetError: ... is a folder: give a file path to write
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DatasetError(f"{path} is a folder: give a file path to write")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise DatasetError(f"{path}: {parent} is a file, not a folder")
+            break
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def write_rgb(path, rgb: np.ndarray) -> None:
     """Write an ``(H, W, 3)`` uint8 RGB image; PNG or JPEG by the file's extension."""
     import cv2
@@ -47,7 +70,7 @@ def write_rgb(path, rgb: np.ndarray) -> None:
     path = Path(path)
     if not cv2.haveImageWriter(str(path)):
         raise DatasetError(f"{path}: no image format for the extension {path.suffix!r}; use .png or .jpg")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    output_path(path)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise DatasetError(f"{path}: rgb must be an (H, W, 3) uint8 array, got {rgb.dtype} {rgb.shape}")
     params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY] if path.suffix.lower() in (".jpg", ".jpeg") else []

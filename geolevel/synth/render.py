@@ -13,17 +13,22 @@ signal-dependent sigma), 8-bit quantisation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ..camera import Camera
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..dataset.writer import DatasetWriter, InstanceRecord
+from ..errors import DTypeError, InputError
 from ..physics import wall_ior
+from ..validate import as_int
 from .groundtruth import SceneSolid, dtld_label, liquid_surface_mask, raycast, seen_contact_line
 from .scene import SceneOptions, SceneSpec, sample_scene
 
 #: Contact-curve points used for the ground truth (before the front half is taken).
+#: Largest image rendered (pixels): 8K UHD is 33 Mpx; the float buffers of a bigger one need tens of GiB.
+MAX_RENDER_PIXELS = 40e6
 GT_CURVE_POINTS = 512
 #: Points kept in the written contact lines (the format asks for at least 20).
 GT_LINE_POINTS = 64
@@ -53,6 +58,14 @@ class RenderOptions:
     max_depth: int = 16
     segments: int = 256
     depth: bool = True
+
+    def __post_init__(self):
+        # spp 0 made Mitsuba divide by zero (SIGFPE, no message), a negative one raise from C++.
+        as_int("spp", self.spp, minimum=1)
+        as_int("max_depth", self.max_depth, minimum=1)
+        as_int("segments", self.segments, minimum=3)
+        if not isinstance(self.depth, (bool, np.bool_)):
+            raise DTypeError(f"`depth` must be a bool, got {self.depth!r}")
 
 
 def _canvas(camera: Camera):
@@ -199,6 +212,10 @@ def render_dataset(out, containers: dict, *, n_images: int, seed: int, split: st
 
     ``progress(i, n)`` is called after each image, if given.
     """
+    as_int("seed", seed, minimum=0)
+    w, h = as_int("width", width, minimum=8), as_int("height", height, minimum=8)
+    if w * h > MAX_RENDER_PIXELS:
+        raise InputError(f"`width` x `height` must be at most {MAX_RENDER_PIXELS / 1e6:g} Mpx, got {w}x{h}")
     pool = list(containers.values())
     specs = (sample_scene(seed * 100003 + i, pool, width=width, height=height, options=scene_options) for i in range(n_images))
     write_scenes(out, containers, specs, n_images=n_images, split=split, render_options=render_options,
@@ -208,6 +225,11 @@ def render_dataset(out, containers: dict, *, n_images: int, seed: int, split: st
 def write_scenes(out, containers: dict, specs, *, n_images: int, split: str = "test", render_options: RenderOptions | None = None,
                  images_per_scene: int = 10, first_scene: int = 1, progress=None, rgb_ext: str = ".png"):
     """Render scenes (an iterable of ``n_images`` `SceneSpec`) into a dataset at ``out``, with their ground truth."""
+    as_int("n_images", n_images, minimum=1)
+    as_int("images_per_scene", images_per_scene, minimum=1)
+    as_int("first_scene", first_scene, minimum=0)  # scene folders are numbered: a negative one is never read back
+    if not isinstance(split, str) or not split or split != Path(split).name or split.startswith("."):
+        raise InputError(f"`split` must be a plain folder name (test, val, train...), got {split!r}")
     ids = {c.name: k for k, c in containers.items()}
     writer = DatasetWriter(out, containers)
     for i, spec in enumerate(specs):

@@ -131,3 +131,19 @@ def test_eval_rejects_unknown_pose_source(capsys):
         main(["eval", str(FIXTURES), "--split", "val", "--pose", "fit"])
     assert exc.value.code == 2
     assert "--pose: invalid choice: 'fit'" in capsys.readouterr().err
+
+
+def test_an_empty_split_and_an_output_path_that_is_a_folder_are_errors(tmp_path, capsys):
+    import shutil
+
+    ds = tmp_path / "ds"
+    shutil.copytree(FIXTURES / "models", ds / "models")
+    (ds / "val").mkdir()
+    assert main(["demo", str(ds), "--out", str(tmp_path / "o")]) == 2
+    assert "no containers in split" in capsys.readouterr().err
+    assert main(["eval", str(ds), "--split", "val"]) == 2
+    assert "no annotated containers in split 'val'" in capsys.readouterr().err
+    assert main(["show", str(ds), "--out", str(tmp_path / "o")]) == 2
+    assert "nothing to show" in capsys.readouterr().err
+    assert main(["eval", str(FIXTURES), "--split", "val", "--json", str(tmp_path)]) == 2
+    assert "is a folder: give a file path to write" in capsys.readouterr().err

@@ -156,3 +156,24 @@ def test_synth_fill_series_needs_one_container(tmp_path, capsys):
     assert main(["synth", "--out", str(tmp_path / "x"), "--scenes", "1", "--seed", "4", "--fill-ml", "50",
                  "--containers", "beaker-250ml", "tapered-cup"]) == 2
     assert "exactly one with `--containers`, got 2" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--spp", "0"], "`spp` must be >= 1, got 0"),
+    (["--scenes", "0"], "--scenes must be >= 1, got 0"),
+    (["--seed", "-5"], "--seed must be >= 0, got -5"),
+    (["--max-containers", "0"], "--max-containers must be >= 1, got 0"),
+    (["--images-per-scene", "0"], "`images_per_scene` must be >= 1, got 0"),
+    (["--first-scene", "-1"], "`first_scene` must be >= 0, got -1"),
+    (["--split", "../x"], "`split` must be a plain folder name"),
+    (["--size", "100000x100000"], "`width` x `height` must be at most 40 Mpx"),
+])
+def test_synth_refuses_what_it_cannot_render_before_writing(tmp_path, capsys, extra, message):
+    from geolevel.cli import main
+
+    args = {"--out": str(tmp_path / "x"), "--scenes": "1", "--seed": "4", "--size": "64x48"}
+    flags = [f for f in extra[::2]]
+    base = [v for k, val in args.items() if k not in flags for v in (k, val)]
+    assert main(["synth", *base, *extra, "--containers", "beaker-250ml"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
