@@ -15,6 +15,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -180,7 +181,7 @@ class Dataset:
 
     def _instance(self, gt_idx, g, src, camera_from_world, info_list, liquid_list, liquid_path, key):
         try:
-            obj_id = int(g["obj_id"])
+            obj_id = _obj_id(g["obj_id"])
             camera_from_model = as_rigid("cam_R_m2c/cam_t_m2c", pose_from_bop(g["cam_R_m2c"], g["cam_t_m2c"]))
         except KeyError as err:
             raise DatasetError(f"{src}: field {err} is missing") from None
@@ -226,12 +227,19 @@ class Dataset:
         return raw * scale / MM_PER_M
 
 
+def _obj_id(value, src=None) -> int:
+    """An obj_id: an integer (a JSON 6.0 too), not a bool or 6.7; the error names ``src`` if given."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer)) or not math.isfinite(value) or float(value) != int(value):
+        raise DatasetError((f"{src}: " if src else "") + f"`obj_id` must be an integer, got {value!r}")
+    return int(value)
+
+
 def _truth(entry, src, obj_id) -> LiquidTruth:
     if not isinstance(entry, dict):
         raise DatasetError(f"{src}: a liquid entry must be an object")
     if "liquid_h" not in entry:
         raise DatasetError(f"{src}: `liquid_h` is missing")
-    if "obj_id" in entry and int(entry["obj_id"]) != obj_id:
+    if "obj_id" in entry and _obj_id(entry["obj_id"], src) != obj_id:
         raise DatasetError(f"{src}: obj_id {entry['obj_id']} differs from scene_gt.json's {obj_id}")
     h = float(entry["liquid_h"])
     if not np.isfinite(h) or h < 0:
@@ -246,6 +254,8 @@ def _truth(entry, src, obj_id) -> LiquidTruth:
     else:
         cl = contact_line_from_label(label)
     vol = entry.get("volume_ml")
+    if vol is not None and (isinstance(vol, bool) or not isinstance(vol, (int, float)) or not math.isfinite(vol) or vol < 0):
+        raise DatasetError(f"{src}: `volume_ml` must be a finite volume >= 0 mL, got {vol!r}")
     known = {"obj_id", "liquid_h", "liquid_label", "contact_line", "volume_ml", "liquid", "visible"}
     return LiquidTruth(
         height=h / MM_PER_M,

@@ -376,16 +376,19 @@ def test_bad_liquid_entries(written, change, message):
         (
             "scene_gt_liquid.json",
             lambda d: d["0"][0].update(volume_ml="x"),
-            r"scene_gt_liquid.json \[0\]\[0\]: could not convert",
+            r"scene_gt_liquid.json \[0\]\[0\]: `volume_ml` must be a finite volume >= 0 mL, got 'x'",
         ),
-        ("scene_gt_liquid.json", lambda d: d["0"][0].update(obj_id="one"), r"scene_gt_liquid.json \[0\]\[0\]: invalid literal"),
+        ("scene_gt_liquid.json", lambda d: d["0"][0].update(obj_id="one"), r"scene_gt_liquid.json \[0\]\[0\]: `obj_id` must be an integer"),
+        ("scene_gt_liquid.json", lambda d: d["0"][0].update(volume_ml=-5), r"`volume_ml` must be a finite volume >= 0 mL, got -5"),
+        ("scene_gt.json", lambda d: d["0"][0].update(obj_id=1.5), r"scene_gt.json \[0\]\[0\]: `obj_id` must be an integer, got 1.5"),
+        ("scene_gt.json", lambda d: d["0"][0].update(obj_id=True), r"`obj_id` must be an integer, got True"),
         (
             "scene_gt_liquid.json",
             lambda d: d["0"][0].update(contact_line=[[1, "a"]]),
             r"scene_gt_liquid.json \[0\]\[0\]: could not",
         ),
         ("scene_gt_liquid.json", lambda d: d["0"][1].update(liquid_label={"A": ["x", 1]}), r"scene_gt_liquid.json \[0\]\[1\]: "),
-        ("scene_gt.json", lambda d: d["0"][0].update(obj_id=None), r"scene_gt.json \[0\]\[0\]: int\(\) argument"),
+        ("scene_gt.json", lambda d: d["0"][0].update(obj_id=None), r"scene_gt.json \[0\]\[0\]: `obj_id` must be an integer, got None"),
     ],
 )
 def test_wrong_json_types_name_the_file(written, fname, change, message):
