@@ -136,6 +136,36 @@ def bundled_path(name: str) -> Path | None:
     return path if path.is_file() else None
 
 
+#: Longest entry name: its files are ``<name>.json`` and ``<name>.outer.ply``, within the 255 bytes of a file name.
+MAX_NAME_LENGTH = 200
+
+
+def check_entry_name(name: str) -> str:
+    """``name`` if it can name an entry's files in a catalog folder, else a `CatalogError`.
+
+    The name becomes the file's: a path in it would write outside the folder.
+
+    Examples
+    --------
+    >>> check_entry_name("jar-500ml")
+    'jar-500ml'
+    >>> check_entry_name("jar.json")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.CatalogError: `name` 'jar.json' must be the entry's name without '.json' (its file is <name>.json)
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise CatalogError(f"`name` must be a non-empty string, got {name!r}")
+    if any(ch in name for ch in ("/", "\\", "\0")) or name.startswith(".") or Path(name).is_absolute():
+        raise CatalogError(f"`name` {name!r} must be a plain file name (no path separators, not starting with '.') "
+                           "to be saved in a catalog folder")
+    if name.lower().endswith(".json"):
+        raise CatalogError(f"`name` {name!r} must be the entry's name without '.json' (its file is <name>.json)")
+    if len(name.encode()) > MAX_NAME_LENGTH:
+        raise CatalogError(f"`name` must be at most {MAX_NAME_LENGTH} bytes (it names files), got {len(name.encode())}")
+    return name
+
+
 def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     """Write an entry as ``<folder>/<name>.json`` (default: the user catalog); returns the path.
 
@@ -165,11 +195,7 @@ def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     """
     folder = Path(folder) if folder is not None else user_dir()
     from_spec(container_spec, base_dir=folder)  # refuse to write an entry that does not build
-    name = container_spec["name"]
-    # The name becomes the file's: a path in it would write outside the catalog folder.
-    if any(ch in name for ch in ("/", "\\", "\0")) or name.startswith(".") or Path(name).is_absolute():
-        raise CatalogError(f"`name` {name!r} must be a plain file name (no path separators, not starting with '.') "
-                           "to be saved in a catalog folder")
+    name = check_entry_name(container_spec["name"])
     path = folder / f"{name}.json"
     if path.exists() and not overwrite:
         raise CatalogError(f"{path} already exists; pass overwrite=True (--force) to replace it")

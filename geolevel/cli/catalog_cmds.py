@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..physics import WALL_IOR
@@ -88,8 +89,8 @@ def _new_container(args):
     if args.material is not None:
         extra["material"] = args.material
     if args.capacity_ml is not None:
-        if not args.capacity_ml > 0:
-            raise InputError(f"`--capacity-ml` must be > 0, got {args.capacity_ml:g}")
+        if not (math.isfinite(args.capacity_ml) and args.capacity_ml > 0):
+            raise InputError(f"`--capacity-ml` must be a finite volume > 0, got {args.capacity_ml:g}")
         extra["capacity_ml"] = args.capacity_ml
     if args.description is not None:
         extra["description"] = args.description
@@ -129,20 +130,30 @@ def _new_container(args):
     return c, None
 
 
+#: Smallest capacity (m^3) of a new entry: 1 uL, below a 1536-well plate's 5-10 uL wells; less is
+#: a unit mistake (dimensions in m given to the mm options).
+MIN_CAPACITY_M3 = 1e-9
+
+
 def cmd_container_new(args) -> int:
     """Add a container to a catalog folder from dimensions or a CAD mesh, with table and preview."""
     from .. import catalog
     from ..container import volume_table_entry
     from ..container.preview import preview_image, write_png
-    from ..errors import CatalogError
+    from ..errors import CatalogError, InputError
 
     folder = Path(args.out) if args.out else catalog.user_dir()
-    path = folder / f"{args.name}.json"
+    if folder.exists() and not folder.is_dir():
+        raise CatalogError(f"--out {folder} is a file: give the catalog folder to write the entry in")
+    path = folder / f"{catalog.check_entry_name(args.name)}.json"
     if path.exists() and not args.force:
         raise CatalogError(f"{path} already exists; pass --force to replace it")
     if args.preview is not None and not str(args.preview).lower().endswith(".png"):
         raise CatalogError(f"`--preview` must be a .png file, got {args.preview!r}")
     c, spec = _new_container(args)
+    if c.capacity() < MIN_CAPACITY_M3:
+        raise InputError(f"{c.name!r} holds {c.capacity() * 1e6:.3g} mL, under the {MIN_CAPACITY_M3 * 1e9:g} uL of a 1536-well plate's "
+                         "well: the dimensions here are mm (--outer-radius 40 for 40 mm)")
     new_files = [p for p in (folder / f"{c.name}.outer.ply", folder / f"{c.name}.inner.ply") if not p.exists()]
     done = False
     try:

@@ -114,7 +114,12 @@ def test_new_from_outer_and_inner_meshes(user_catalog, tmp_path, outer_stl):
         (["--kind", "cylinder", "--outer-radius", "10", "--width", "5", "--height", "50", "--wall", "1", "--bottom", "1"], r"a cylinder has no --width"),
         (["--kind", "frustum", "--outer-radius", "10"], r"a frustum needs --bottom-outer-radius, --top-outer-radius, --height, --wall, --bottom"),
         (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--closed"], r"`--closed` is for a box"),
-        (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--capacity-ml", "-5"], r"`--capacity-ml` must be > 0"),
+        (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--capacity-ml", "-5"],
+         r"`--capacity-ml` must be a finite volume > 0"),
+        (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--capacity-ml", "inf"],
+         r"`--capacity-ml` must be a finite volume > 0, got inf"),
+        (["--kind", "cylinder", "--outer-radius", "0.04", "--height", "0.08", "--wall", "0.002", "--bottom", "0.003"],
+         r"'x' holds 3.49e-07 mL, under the 1 uL .*: the dimensions here are mm"),
         (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--unit", "mm"], r"`--unit` goes with `--mesh`"),
         (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--preview", "x.jpg"], r"`--preview` must be a .png file"),
         ([], r"give exactly one of `--kind` \(dimensions in mm\) and `--mesh`"),
@@ -141,3 +146,14 @@ def test_bad_input_is_a_clear_error(user_catalog, tmp_path, outer_stl, capsys, a
 
     assert re.search(message, err), err
     assert not user_catalog.exists() or not any(user_catalog.iterdir())  # nothing written
+
+
+def test_a_name_that_cannot_name_files_and_an_out_that_is_a_file(tmp_path, capsys):
+    dims = ["--kind", "cylinder", "--outer-radius", "40", "--height", "80", "--wall", "2", "--bottom", "3"]
+    for name, message in (("jar.json", "without '.json'"), ("x" * 300, "at most 200 bytes"), ("../jar", "a plain file name")):
+        assert main(["container", "new", name, *dims, "--out", str(tmp_path / "cat")]) == 2
+        assert message in capsys.readouterr().err
+    (tmp_path / "afile").write_text("")
+    assert main(["container", "new", "jar", *dims, "--out", str(tmp_path / "afile")]) == 2
+    assert "is a file: give the catalog folder" in capsys.readouterr().err
+    assert not (tmp_path / "cat").exists()
