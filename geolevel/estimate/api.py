@@ -463,6 +463,19 @@ def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus):
     return float(np.clip(np.mean(hs), 0.0, hmax))
 
 
+def _check_placements(placements) -> list:
+    """``placements`` as a list of ``(Container, rigid (4, 4) camera_from_container)``, or an error naming the bad one."""
+    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
+        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
+    items = []
+    for i, p in enumerate(placements):
+        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
+            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
+                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
+        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
+    return items
+
+
 def outlines_by_depth(camera: Camera, placements):
     """Per placement, the image outlines of the nearer containers (occluders) and of the farther ones.
 
@@ -472,14 +485,7 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
-    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
-        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
-    items = []
-    for i, p in enumerate(placements):
-        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
-            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
-                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
-        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
+    items = _check_placements(placements)
     return _by_depth(items, _outlines(camera, items))
 
 
@@ -521,14 +527,7 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
     image with ``[read_level(image, p) for p in prepared]``.
     """
-    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
-        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
-    items = []
-    for i, p in enumerate(placements):
-        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
-            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
-                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
-        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
+    items = _check_placements(placements)
     outlines = _outlines(camera, items)
     return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)
             for (c, T), own, (occ, far) in zip(items, outlines, _by_depth(items, outlines))]
