@@ -54,6 +54,8 @@ def user_dir() -> Path:
     """Folder of the user's catalog: ``$GEOLEVEL_CATALOG`` or ``~/.config/geolevel/calib``."""
     env = os.environ.get("GEOLEVEL_CATALOG")
     if env:
+        if Path(env).exists() and not Path(env).is_dir():
+            raise CatalogError(f"$GEOLEVEL_CATALOG is {env}, a file: it must name the folder of the user's catalog")
         return Path(env)
     base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
     return Path(base) / "geolevel" / "calib"
@@ -101,6 +103,8 @@ def find(name: str) -> CatalogEntry:
     ...
     geolevel.errors.CatalogError: no container 'no-such-container' in the catalog; known: beaker-250ml, beaker-600ml, ...
     """
+    if not isinstance(name, str) or any(ch in name for ch in ("/", "\\")) or name.startswith("."):
+        raise CatalogError(f"no container {name!r} in the catalog: a name has no path in it; give an entry file as PATH.json")
     for origin, folder in (("user", user_dir()), ("bundled", bundled_dir())):
         path = folder / f"{name}.json"
         if path.is_file():

@@ -76,6 +76,15 @@ def test_unknown_name():
         catalog.load("no-such-flask")
 
 
+def test_a_name_with_a_path_and_a_catalog_that_is_a_file_are_errors(monkeypatch, tmp_path):
+    with pytest.raises(CatalogError, match="a name has no path in it; give an entry file as PATH.json"):
+        catalog.load("../calib/beaker-250ml")
+    (tmp_path / "afile").write_text("")
+    monkeypatch.setenv("GEOLEVEL_CATALOG", str(tmp_path / "afile"))
+    with pytest.raises(CatalogError, match=r"\$GEOLEVEL_CATALOG is .*afile, a file"):
+        catalog.names()
+
+
 def test_user_entry_shadows_bundled(user_catalog):
     bundled = catalog.load("beaker-250ml")
     spec = dict(catalog.find("beaker-250ml").spec)
