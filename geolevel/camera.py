@@ -35,8 +35,9 @@ from .validate import as_int, as_matrix, as_points, as_scalar
 
 def _check_K(K) -> np.ndarray:
     K = as_matrix("K", K, (3, 3))
-    if not (K[0, 0] > 0 and K[1, 1] > 0):
-        raise InputError(f"`K` must have fx > 0 and fy > 0, got fx={K[0, 0]}, fy={K[1, 1]}")
+    # Under a pixel of focal length, one pixel spans over 90 degrees: no lens, a unit mistake.
+    if not (K[0, 0] >= 1.0 and K[1, 1] >= 1.0):
+        raise InputError(f"`K` must have fx >= 1 and fy >= 1 (pixels), got fx={K[0, 0]:g}, fy={K[1, 1]:g}")
     if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0.0:
         raise InputError(f"`K` must be upper triangular with last row [0, 0, 1], got {K.tolist()}")
     return K

@@ -140,8 +140,9 @@ def test_camera_is_immutable_and_copies_inputs():
         (np.zeros((3, 4)), ShapeError, r"`K` must be a \(3, 3\) array, got \(3, 4\)"),
         (np.diag([np.nan, 1.0, 1.0]), InputError, r"`K` must be finite"),
         (np.diag([np.inf, 1.0, 1.0]), InputError, r"`K` must be finite"),
-        (np.diag([-800.0, 780.0, 1.0]), InputError, r"`K` must have fx > 0 and fy > 0, got fx=-800.0"),
-        (np.diag([800.0, 0.0, 1.0]), InputError, r"`K` must have fx > 0 and fy > 0"),
+        (np.diag([-800.0, 780.0, 1.0]), InputError, r"`K` must have fx >= 1 and fy >= 1 \(pixels\), got fx=-800"),
+        (np.diag([800.0, 0.0, 1.0]), InputError, r"`K` must have fx >= 1 and fy >= 1"),
+        (np.diag([1e-300, 1e-300, 1.0]), InputError, r"`K` must have fx >= 1 and fy >= 1 \(pixels\), got fx=1e-300"),
         (
             np.array([[800.0, 0, 1], [0, 800, 1], [0, 0, 2]]),
             InputError,
@@ -271,7 +272,7 @@ def test_camera_from_dict_forms_and_errors():
         Camera.from_dict({"width": 4, "K": np.eye(3).tolist()}, source="cam.json")
     with pytest.raises(DatasetError, match=r"cam.json: camera needs `K` or all of fx, fy, cx, cy; missing \['cy'\]"):
         Camera.from_dict({"width": 4, "height": 3, "fx": 1, "fy": 1, "cx": 1}, source="cam.json")
-    with pytest.raises(DatasetError, match=r"cam.json: invalid camera: .*`K` must have fx > 0"):
+    with pytest.raises(DatasetError, match=r"cam.json: invalid camera: .*`K` must have fx >= 1"):
         Camera.from_dict({"width": 4, "height": 3, "K": (-np.eye(3)).tolist()}, source="cam.json")
     with pytest.raises(DatasetError, match=r"cam.json: invalid camera"):
         Camera.from_dict({"width": 4, "height": 3, "K": [1, 2, 3]}, source="cam.json")

@@ -286,7 +286,7 @@ def test_bad_instances(written, change, message):
         (lambda d: d["0"].pop("cam_K"), r"scene_camera.json \[0\]: `cam_K` is missing"),
         (
             lambda d: d["0"].update(cam_K=[-70.0, 0, 31.5, 0, 72.5, 23.25, 0, 0, 1]),
-            r"scene_camera.json \[0\]: invalid camera: `K` must have fx > 0",
+            r"scene_camera.json \[0\]: invalid camera: `K` must have fx >= 1",
         ),
         (
             lambda d: d["0"].update(cam_K=[70.0, 0, 31.5, 0, float("nan"), 23.25, 0, 0, 1]),
