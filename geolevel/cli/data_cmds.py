@@ -65,6 +65,8 @@ def cmd_show(args) -> int:
     from .. import overlay
     from ..dataset import Dataset
     from ..dataset.files import write_rgb
+    from ..errors import DatasetError, GeolevelError
+    from ..validate import as_points
 
     ds = Dataset(args.dataset)
     out = Path(args.out)
@@ -82,7 +84,11 @@ def cmd_show(args) -> int:
                     img = overlay.draw_mask_outline(img, mask, overlay.YELLOW)
                 pin = t.extra.get("contact_line_pinhole")
                 if pin:
-                    img = overlay.draw_polyline(img, np.asarray(pin), overlay.RED)
+                    try:
+                        pin = as_points("contact_line_pinhole", pin, 2)
+                    except GeolevelError as err:
+                        raise DatasetError(f"{frame.root / 'scene_gt_liquid.json'} [{frame.im_id}][{inst.gt_idx}]: {err}") from None
+                    img = overlay.draw_polyline(img, pin, overlay.RED)
                 line = t.contact_line if t.contact_line is not None else np.zeros((0, 2))
                 img = overlay.draw_polyline(img, line, overlay.GREEN)
                 up = inst.up_in_container
@@ -95,8 +101,6 @@ def cmd_show(args) -> int:
                              f"{t.height * 1e3:.2f}", f"{vol * 1e6:.2f}", f"{100 * vol / cap:.1f}", str(len(line))])
             write_rgb(out / split / frame.scene / f"{frame.im_id:06d}.png", img)
     if len(rows) == 1:
-        from ..errors import DatasetError
-
         raise DatasetError(f"{args.dataset}: no annotated containers in split {args.split or ', '.join(splits) or '(none)'}: nothing to show")
     print(table(rows))
     print(f"overlays written under {out}/ (green: contact line as seen through the wall, red: pinhole projection, "

@@ -147,3 +147,18 @@ def test_an_empty_split_and_an_output_path_that_is_a_folder_are_errors(tmp_path,
     assert "nothing to show" in capsys.readouterr().err
     assert main(["eval", str(FIXTURES), "--split", "val", "--json", str(tmp_path)]) == 2
     assert "is a folder: give a file path to write" in capsys.readouterr().err
+
+
+def test_show_names_a_malformed_pinhole_line(tmp_path, capsys):
+    import shutil
+
+    ds = tmp_path / "ds"
+    shutil.copytree(FIXTURES / "models", ds / "models")
+    shutil.copytree(FIXTURES / "val" / "000003", ds / "val" / "000003")
+    path = ds / "val" / "000003" / "scene_gt_liquid.json"
+    data = json.loads(path.read_text())
+    first = sorted(data, key=int)[0]
+    data[first][0]["contact_line_pinhole"] = "abc"
+    path.write_text(json.dumps(data))
+    assert main(["show", str(ds), "--out", str(tmp_path / "o")]) == 2
+    assert f"scene_gt_liquid.json [{int(first)}][0]: `contact_line_pinhole` must be a numeric array" in capsys.readouterr().err
