@@ -174,7 +174,9 @@ def _prepare_level(camera, container, camera_from_container, up_in_camera, optio
     up_in = T[:3, :3].T @ up_c
     hmax = container.max_height(up_in)
     if hmax <= 0:
-        return failure(R.NO_EDGE, "the container cannot hold liquid in this orientation (its opening faces down)")
+        tilt = float(np.degrees(np.arccos(np.clip(up_in[2] / max(np.linalg.norm(up_in), 1e-12), -1.0, 1.0))))
+        return failure(R.NO_EDGE, f"the container cannot hold liquid in this orientation: up is {tilt:.0f} degrees from its axis, "
+                                  "its opening at its lowest point (is `up_in_camera` right?)")
     # The rim and the bottom are edges of the container itself: no evidence of the liquid.
     keep = (~structure_mask(camera, T, container, reg.box, opt.structure_px)).astype(np.float32) if opt.structure_px > 0 else None
     # The camera below the surface sees the back half through the liquid body: it does not count.

@@ -306,3 +306,10 @@ def test_a_lying_flask_line_covers_its_whole_front():
 
     ref = contact_line_in_image(CAM, T, flask, h, up_in_camera=T[:3, :3] @ up, n=256).xy
     assert np.ptp(line[:, 0]) > 0.9 * np.ptp(ref[:, 0])
+
+
+def test_an_up_that_spills_everything_says_how_far_it_is_from_the_axis():
+    c, T = _beaker(), _pose()
+    img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
+    est = estimate_level(img, CAM, c, T, up_in_camera=-T[:3, 2])
+    assert est.status == "no_edge" and "up is 180 degrees from its axis" in est.reason and "up_in_camera" in est.reason
