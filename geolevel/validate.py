@@ -180,6 +180,29 @@ def unit_float(image: np.ndarray) -> np.ndarray:
     return image.astype(np.float32)
 
 
+def as_options(name: str, value, cls, default=None):
+    """``value`` if it is a ``cls``, ``default`` (else ``cls()``) if it is None, else an error naming ``name``.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class FitOptions:
+    ...     steps: int = 3
+    >>> as_options("options", None, FitOptions).steps
+    3
+    >>> as_options("options", {"steps": 4}, FitOptions)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `options` must be FitOptions or None, got dict
+    """
+    if value is None:
+        return cls() if default is None else default
+    if not isinstance(value, cls):
+        raise DTypeError(f"`{name}` must be {cls.__name__} or None, got {type(value).__name__}")
+    return value
+
+
 def choice(name: str, value, allowed) -> str:
     """``value`` if it is one of ``allowed``, else an error listing them.
 

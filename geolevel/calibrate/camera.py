@@ -37,7 +37,7 @@ from ..errors import DTypeError
 from ..markers.board import BoardSpec, detect_board, gray_u8
 from ..markers.pose import _rigid_from_rvec
 from ..tolerances import SAME_VIEW_PX
-from ..validate import as_int, as_scalar
+from ..validate import as_int, as_options, as_scalar
 
 
 @dataclass(frozen=True)
@@ -290,9 +290,7 @@ def calibrate_camera(images, spec: BoardSpec, options: CalibrationOptions | None
 
     if not isinstance(spec, BoardSpec):
         raise DTypeError(f"`spec` must be a BoardSpec, got {type(spec).__name__}")
-    opt = options or CalibrationOptions()
-    if not isinstance(opt, CalibrationOptions):
-        raise DTypeError(f"`options` must be CalibrationOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, CalibrationOptions)
     # A single array or path is iterable too, by rows or characters: refused, not taken apart.
     if isinstance(images, (str, bytes)) or not isinstance(images, Sequence):
         raise DTypeError(f"`images` must be a sequence (list or tuple) of image arrays or paths, got {type(images).__name__}")

@@ -52,7 +52,7 @@ from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, InputError, ShapeError
 from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M
 from ..transforms import as_rigid
-from ..validate import as_direction, as_image, as_int, as_scalar
+from ..validate import as_direction, as_image, as_int, as_options, as_scalar
 
 #: The parameters a fill calibration can fit, in this order.
 PARAMETERS = ("bottom", "wall", "scale")
@@ -232,11 +232,7 @@ def _check_container(container) -> Container:
 
 
 def _check_options(options) -> FillCalibrationOptions:
-    if options is None:
-        return FillCalibrationOptions()
-    if not isinstance(options, FillCalibrationOptions):
-        raise DTypeError(f"`options` must be FillCalibrationOptions, got {type(options).__name__}")
-    return options
+    return as_options("options", options, FillCalibrationOptions)
 
 
 def _check_sequence(name: str, value, of: type) -> tuple:
@@ -620,11 +616,7 @@ def _check_image(item, where: str) -> None:
 def _check_estimator_options(estimator_options):
     from ..estimate.options import EstimatorOptions
 
-    if estimator_options is None:
-        return EstimatorOptions()
-    if not isinstance(estimator_options, EstimatorOptions):
-        raise DTypeError(f"`estimator_options` must be EstimatorOptions, got {type(estimator_options).__name__}")
-    return estimator_options
+    return as_options("estimator_options", estimator_options, EstimatorOptions)
 
 
 def observe(container: Container, item: FillImage, options: FillCalibrationOptions | None = None,

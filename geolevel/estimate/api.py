@@ -27,7 +27,7 @@ from ..errors import DTypeError, InputError
 from ..fitting import CubicBezierModel, parabolic_peaks, ransac
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_direction, as_image, as_points
+from ..validate import as_direction, as_image, as_options, as_points
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
@@ -152,9 +152,7 @@ def prepare_level(camera: Camera, container: Container, camera_from_container, u
 
 def _prepare_level(camera, container, camera_from_container, up_in_camera, options, occluders, behind, outline=None):
     """`prepare_level`, with the container's outline (`silhouette_polygon`) when the caller has it."""
-    opt = options or EstimatorOptions()
-    if not isinstance(opt, EstimatorOptions):
-        raise DTypeError(f"`options` must be EstimatorOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, EstimatorOptions)
     T, up_c = _check_geometry(camera, container, camera_from_container, up_in_camera)
     occluders = [as_points(f"occluders[{i}]", o, 2) for i, o in enumerate(occluders)]
     behind = [as_points(f"behind[{i}]", o, 2) for i, o in enumerate(behind)]

@@ -43,9 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DTypeError, InputError
+from ..errors import InputError
 from ..fitting import EllipseModel, LineModel, parabolic_peaks, ransac
-from ..validate import as_image, as_int, as_matrix, as_scalar
+from ..validate import as_image, as_int, as_matrix, as_options, as_scalar
 from .evidence import GlassEvidence
 
 
@@ -451,9 +451,7 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_p
     >>> bool(np.isfinite(ev.keypoints[:4]).all()), bool(abs(ev.keypoints[2, 0] - 60) < 2)
     (True, True)
     """
-    opt = options or KeypointOptions()
-    if not isinstance(opt, KeypointOptions):
-        raise DTypeError(f"`options` must be KeypointOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, KeypointOptions)
     img = as_image("image", image)
     b = as_matrix("bbox", bbox, (4,))
     if not (b[2] > 4 and b[3] > 4):

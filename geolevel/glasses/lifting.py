@@ -66,7 +66,7 @@ from ..fitting import solve
 from ..physics import meniscus_seen
 from ..pose.initial import plane_frame
 from ..pose.plane import Plane
-from ..validate import as_int, as_scalar, choice
+from ..validate import as_int, as_options, as_scalar, choice
 from . import result as R
 from .evidence import GlassEvidence
 from .model import KEYPOINT_NAMES, casadi_ops, keypoints_3d, spill_keypoints
@@ -561,9 +561,7 @@ def _check(camera, plane, evidence, options):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
     if not isinstance(evidence, GlassEvidence):
         raise DTypeError(f"`evidence` must be a GlassEvidence, got {type(evidence).__name__}")
-    opt = options or _DEFAULT_OPTIONS
-    if not isinstance(opt, LiftOptions):
-        raise DTypeError(f"`options` must be LiftOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, LiftOptions, _DEFAULT_OPTIONS)
     return opt
 
 

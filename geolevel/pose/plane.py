@@ -42,7 +42,7 @@ from ..camera import Camera
 from ..errors import DTypeError, InputError, ShapeError, require
 from ..tolerances import NORM_EPS
 from ..transforms import as_rigid
-from ..validate import as_direction, as_int, as_points, as_scalar, choice
+from ..validate import as_direction, as_int, as_options, as_points, as_scalar, choice
 
 #: The RANSAC backends of `PlaneOptions.backend`.
 BACKENDS = ("auto", "numpy", "open3d")
@@ -272,11 +272,7 @@ def _segment_upward(o3d, P, opt, seed):
 
 def _options(options) -> PlaneOptions:
     """``options``, or the defaults when None; anything else is an error naming it."""
-    if options is None:
-        return PlaneOptions()
-    if not isinstance(options, PlaneOptions):
-        raise DTypeError(f"`options` must be a PlaneOptions or None, got {type(options).__name__} {options!r}")
-    return options
+    return as_options("options", options, PlaneOptions)
 
 
 def _generator(rng) -> np.random.Generator:

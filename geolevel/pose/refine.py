@@ -63,7 +63,7 @@ from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import DTypeError, InputError
 from ..tolerances import MIN_DEPTH_M
 from ..transforms import as_rigid
-from ..validate import as_image, as_int, as_points, as_scalar
+from ..validate import as_image, as_int, as_options, as_points, as_scalar
 from .initial import PlanePose, plane_motion, pose_on_plane
 from .plane import Plane
 
@@ -451,9 +451,7 @@ def edge_evidence(image, options: RefineOptions | None = None, roi=None) -> Edge
     """
     import cv2
 
-    opt = options or RefineOptions()
-    if not isinstance(opt, RefineOptions):
-        raise DTypeError(f"`options` must be RefineOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, RefineOptions)
     img = _as_uint8(as_image("image", image))
     H, W = img.shape[:2]
     if img.ndim == 3 and not opt.colour:
@@ -888,9 +886,7 @@ def _check_inputs(image, camera, container, plane, options):
         raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
     if not isinstance(plane, Plane):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
-    opt = options or RefineOptions()
-    if not isinstance(opt, RefineOptions):
-        raise DTypeError(f"`options` must be RefineOptions, got {type(opt).__name__}")
+    opt = as_options("options", options, RefineOptions)
     if image is not None:
         img = as_image("image", image)
         if img.shape[:2] != (camera.height, camera.width):

@@ -110,7 +110,7 @@ TWO = [FillSample("a", 1e-5, 0.01), FillSample("b", 2e-5, 0.02)]
 @pytest.mark.parametrize("container, samples, options, message", [
     ("b", TWO, None, r"`container` must be a geolevel Container, got str"),
     (None, TWO, None, r"`container` must be a geolevel Container, got NoneType"),
-    (..., TWO, {"rounds": 1}, r"`options` must be FillCalibrationOptions, got dict"),
+    (..., TWO, {"rounds": 1}, r"`options` must be FillCalibrationOptions or None, got dict"),
     (..., None, None, r"`samples` must be a sequence \(list or tuple\) of FillSample, got NoneType"),
     (..., TWO[0], None, r"`samples` must be a sequence \(list or tuple\) of FillSample, got FillSample"),
     (..., [TWO[0], ("b", 2e-5, 0.02)], None, r"`samples\[1\]` must be a FillSample, got tuple"),
@@ -125,9 +125,9 @@ def test_other_entry_points_check_container_and_options():
     entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.004)
     with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
         expected_level("b", 1e-5)
-    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions or None, got dict"):
         expected_level(entry, 1e-5, {"rounds": 1})
-    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions or None, got dict"):
         check_consistent(TWO, {})
     with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
         level_on_axis("b", 0.03, [0, 0, 1])
@@ -373,9 +373,9 @@ def test_observe_checks_its_arguments():
         observe(c, "it")
     with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
         observe("b", ITEM)
-    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions or None, got dict"):
         observe(c, ITEM, {"rounds": 1})
-    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions, got dict"):
+    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions or None, got dict"):
         observe(c, ITEM, estimator_options={})
     assert observe(c, ITEM)[0] is None  # a black image: valid, and no level
 
@@ -392,9 +392,9 @@ def test_calibrate_fill_names_the_bad_image():
         calibrate_fill(c, [replace(ITEM, image=np.zeros((10, 10), np.uint8)), ITEM])
     with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
         calibrate_fill("b", [ITEM, ITEM])
-    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be FillCalibrationOptions or None, got dict"):
         calibrate_fill(c, [ITEM, ITEM], {"rounds": 1})
-    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions, got dict"):
+    with pytest.raises(DTypeError, match="`estimator_options` must be EstimatorOptions or None, got dict"):
         calibrate_fill(c, [ITEM, ITEM], estimator_options={})
     with pytest.raises(DTypeError, match=r"`images\[0\]` must be a FillImage, got str"):
         check_volumes(c, ["a.png"], 0.01)

@@ -98,7 +98,7 @@ def test_keypoint_options_ranges(kw, match):
 
 def test_options_must_be_keypoint_options():
     assert KeypointOptions(side_quantile=1.0).side_quantile == 1.0
-    with pytest.raises(DTypeError, match="`options` must be KeypointOptions, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be KeypointOptions or None, got dict"):
         detect_keypoints(np.zeros((50, 50), np.uint8), [5, 5, 30, 30], options={"rng": 1})
 
 

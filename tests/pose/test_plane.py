@@ -202,7 +202,7 @@ def test_fit_plane_from_depth_bad_arguments_name_the_parameter():
         fit_plane_from_depth(np.zeros(5), CAM)
     with pytest.raises(DTypeError, match="`camera` must be a geolevel.Camera, got str"):
         fit_plane_from_depth(depth, "cam")
-    with pytest.raises(DTypeError, match="`options` must be a PlaneOptions or None, got dict"):
+    with pytest.raises(DTypeError, match="`options` must be PlaneOptions or None, got dict"):
         fit_plane_from_depth(depth, CAM, options={"backend": "numpy"})
     with pytest.raises(DTypeError, match="`rng` must be None, a non-negative int or a numpy.random.Generator, got str 'a'"):
         fit_plane_from_depth(depth, CAM, rng="a")
@@ -227,7 +227,7 @@ def test_fit_plane_ransac_bad_arguments_name_the_parameter():
 
     with pytest.raises(DTypeError, match="`points_in_camera` must be a numeric array, got str"):
         fit_plane_ransac("abc")
-    with pytest.raises(DTypeError, match="`options` must be a PlaneOptions or None, got str 'fast'"):
+    with pytest.raises(DTypeError, match="`options` must be PlaneOptions or None, got str"):
         fit_plane_ransac(np.zeros((5, 3)), options="fast")
     with pytest.raises(DTypeError, match="`rng` must be None, a non-negative int"):
         fit_plane_ransac(np.zeros((5, 3)), rng=1.5)
