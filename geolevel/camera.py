@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import DatasetError, DTypeError, InputError, ShapeError
 from .tolerances import MIN_DEPTH_M, UNDISTORT_ITERS, UNDISTORT_TOL_PX
-from .validate import as_int, as_matrix, as_points, as_scalar
+from .validate import as_array, as_int, as_matrix, as_points, as_scalar
 
 
 def _check_K(K) -> np.ndarray:
@@ -59,14 +59,7 @@ def _check_dist(dist) -> np.ndarray:
 
 def _check_depth(depth, n: int) -> np.ndarray:
     """``depth`` as an ``(n,)`` float64 array of finite depths > 0 (`Camera.unproject`)."""
-    if isinstance(depth, (str, bytes)) or depth is None:
-        raise DTypeError(f"`depth` must be a numeric (N,) array, got {type(depth).__name__}")
-    try:
-        raw = np.asarray(depth)
-    except (TypeError, ValueError) as err:
-        raise DTypeError(f"`depth` must be a numeric (N,) array, got {type(depth).__name__}") from err
-    if raw.dtype.kind not in "iuf":
-        raise DTypeError(f"`depth` must be a numeric (N,) array, got dtype {raw.dtype}")
+    raw = as_array("depth", depth, "a numeric (N,) array")
     if raw.ndim != 1:
         raise ShapeError(f"`depth` must be an (N,) array, one value per pixel, got shape {raw.shape}")
     if raw.shape[0] != n:

@@ -33,6 +33,31 @@ def _as_float_array(name: str, value) -> np.ndarray:
     return arr
 
 
+def as_array(name: str, value, expected: str) -> np.ndarray:
+    """``value`` as a numpy array of its own numeric dtype (bool excluded), or an error naming ``name``.
+
+    ``expected`` completes the message: "`name` must be <expected>, got ...".
+
+    Examples
+    --------
+    >>> as_array("faces", [[0, 1, 2]], "an (F, 3) integer array").dtype.kind
+    'i'
+    >>> as_array("depth", "2.0", "a numeric (N,) array")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `depth` must be a numeric (N,) array, got str
+    """
+    if isinstance(value, (str, bytes)) or value is None:
+        raise DTypeError(f"`{name}` must be {expected}, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise DTypeError(f"`{name}` must be {expected}, got {type(value).__name__}") from err
+    if arr.dtype.kind not in "iuf":
+        raise DTypeError(f"`{name}` must be {expected}, got dtype {arr.dtype}")
+    return arr
+
+
 def as_points(name: str, value, dim: int, *, finite: bool = True) -> np.ndarray:
     """``value`` as an ``(N, dim)`` float64 array (a copy), or an error naming ``name``.
 

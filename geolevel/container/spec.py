@@ -45,7 +45,7 @@ from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, GeometryError, InputError, MissingFileError, ShapeError
 from ..tolerances import RIGID_ATOL, VOLUME_TABLE_RTOL
 from ..transforms import as_rigid
-from ..validate import as_points, as_scalar
+from ..validate import as_array, as_points, as_scalar
 from .model import UPRIGHT, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid
 
@@ -222,12 +222,7 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
 def _faces(name, label, faces, n_vertices: int, source: str) -> np.ndarray:
     """``faces`` as an ``(F, 3)`` int64 array whose entries index the ``n_vertices`` vertices."""
     key = f"`{label}_faces`"
-    if isinstance(faces, (str, bytes)) or faces is None:
-        raise DTypeError(f"{key} must be an (F, 3) integer array, got {type(faces).__name__}")
-    try:
-        arr = np.asarray(faces)
-    except (TypeError, ValueError) as err:
-        raise DTypeError(f"{key} must be an (F, 3) integer array, got {type(faces).__name__}") from err
+    arr = as_array(f"{label}_faces", faces, "an (F, 3) integer array")
     if arr.size == 0 and arr.ndim in (1, 2):
         arr = arr.reshape(0, 3)  # [] is float64 to numpy; no faces is "not watertight" below
     # Floats holding whole numbers (a text file read as floats) index as before; 1.5 would truncate.
