@@ -35,7 +35,7 @@ from .validate import as_array, as_int, as_matrix, as_points, as_scalar
 
 def _check_K(K) -> np.ndarray:
     K = as_matrix("K", K, (3, 3))
-    # Under a pixel of focal length, one pixel spans over 90 degrees: no lens, a unit mistake.
+    # At a focal length under a pixel, one pixel spans over 53 degrees: no lens, a unit mistake.
     if not (K[0, 0] >= 1.0 and K[1, 1] >= 1.0):
         raise InputError(f"`K` must have fx >= 1 and fy >= 1 (pixels), got fx={K[0, 0]:g}, fy={K[1, 1]:g}")
     if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0.0:
@@ -224,7 +224,8 @@ class Camera:
     def scaled(self, factor: float) -> Camera:
         """The same camera for an image resized by ``factor`` (pixel-centre aware).
 
-        ``factor`` is a finite real number > 0 that leaves the image at least 1x1 pixels.
+        ``factor`` is a finite real number > 0 that leaves the image at least 1x1 pixels and
+        the focal lengths at least 1 px.
 
         Examples
         --------
@@ -241,6 +242,8 @@ class Camera:
         w, h = int(round(self.width * f)), int(round(self.height * f))
         if w < 1 or h < 1:
             raise InputError(f"`factor` must leave the image at least 1x1, got {f:g} ({self.width}x{self.height} becomes {w}x{h})")
+        if min(K[0, 0], K[1, 1]) < 1.0:
+            raise InputError(f"`factor` must leave the focal lengths at least 1 px, got {f:g} (fx {self.K[0, 0]:g} becomes {K[0, 0]:g})")
         return Camera(K, w, h, self.dist.copy())
 
     def to_dict(self) -> dict:

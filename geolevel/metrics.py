@@ -80,6 +80,8 @@ def _as_image_shape(value) -> tuple[int, int]:
 
 def _as_line(name: str, value) -> np.ndarray:
     """``value`` as an ``(N, 2)`` float64 array; non-finite rows are allowed (`prepare_line` drops them)."""
+    if not isinstance(value, (str, bytes)) and value is not None and np.size(value) == 0:
+        return np.zeros((0, 2))  # [] as well as a (0, 2) array: no line
     p = as_points(name, value, 2, finite=False)
     big = np.abs(p[np.isfinite(p)])
     if np.any(big > _MAX_COORD_PX):
@@ -128,7 +130,7 @@ def prepare_line(xy, visible_mask=None, n: int = CL_POINTS):
     """
     from scipy.interpolate import make_interp_spline
 
-    p = as_points("xy", xy, 2, finite=False)
+    p = _as_line("xy", xy)
     n = as_int("n", n, minimum=2)
     if visible_mask is not None:
         visible_mask = _as_mask("visible_mask", visible_mask)

@@ -157,8 +157,15 @@ def as_direction(name: str, value) -> np.ndarray:
     return arr / n
 
 
+#: How far a float image may stray outside [0, 1]: cubic or Lanczos resizing overshoots edges by
+#: 1-2 %; a 0-255 image is a hundred times over.
+FLOAT_IMAGE_SLACK = 0.1
+
+
 def as_image(name: str, value) -> np.ndarray:
     """``value`` as an ``(H, W)`` or ``(H, W, 3)`` uint8, uint16 or float image (not copied); floats finite, in [0, 1].
+
+    Floats may stray `FLOAT_IMAGE_SLACK` outside [0, 1] (a resized image's overshoot).
 
     Examples
     --------
@@ -186,9 +193,9 @@ def as_image(name: str, value) -> np.ndarray:
         lo, hi = float(np.min(value)), float(np.max(value))
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise InputError(f"`{name}` must be finite, got {int(np.sum(~np.isfinite(value)))} non-finite pixel values")
-        if lo < 0.0 or hi > 1.0:
+        if lo < -FLOAT_IMAGE_SLACK or hi > 1.0 + FLOAT_IMAGE_SLACK:
             raise InputError(f"`{name}` as {value.dtype} must hold values in [0, 1], got {lo:g} to {hi:g}"
-                             + ("; pass uint8, or divide by 255" if hi > 1.0 else ""))
+                             + ("; pass uint8, or divide by 255" if hi > 1.0 + FLOAT_IMAGE_SLACK else ""))
     return value
 
 

@@ -224,6 +224,12 @@ def test_bad_scale_factor(cam, factor, err, message):
     assert cam.scaled(1 / 720).size == (2, 1)
 
 
+def test_a_scale_that_leaves_no_focal_length_names_the_factor():
+    cam = Camera.from_intrinsics(500, 500, 319.5, 239.5, 640, 480)
+    with pytest.raises(InputError, match=r"`factor` must leave the focal lengths at least 1 px, got 0.0019 \(fx 500 becomes 0.95\)"):
+        cam.scaled(0.0019)
+
+
 @pytest.mark.parametrize("name, value, err, message", [
     ("fx", "100", DTypeError, r"`fx` must be a real number, got str '100'"),
     ("cy", None, DTypeError, r"`cy` must be a real number, got NoneType"),

@@ -133,6 +133,7 @@ def test_image_shape_with_channels_and_tiny_image():
 
 def test_empty_and_nan_lines_score_zero():
     assert cl_iou(np.zeros((0, 2)), _hline(300), (720, 1280)) == 0.0
+    assert cl_iou([], _hline(300), (720, 1280)) == 0.0
     assert cl_iou(np.full((20, 2), np.nan), _hline(300), (720, 1280)) == 0.0
 
 

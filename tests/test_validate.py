@@ -124,6 +124,7 @@ def test_a_float_image_must_be_finite_and_in_unit_range():
         as_image("image", np.array([[0.0, 255.0]], np.float32))
     with pytest.raises(InputError, match=r"`image` as float64 must hold values in \[0, 1\], got -0.5 to 1$"):
         as_image("image", np.array([[-0.5, 1.0]]))
+    as_image("image", np.array([[-0.011, 1.011]]))  # a cubic resize's overshoot
     with pytest.raises(InputError, match="`image` must be finite, got 1 non-finite pixel values"):
         as_image("image", np.array([[0.5, np.nan]]))
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, ShapeError
-from ..validate import as_matrix, as_points, as_scalar
+from ..validate import as_array, as_matrix, as_points, as_scalar
 from .model import KEYPOINT_NAMES
 
 
@@ -98,6 +98,9 @@ class GlassEvidence:
             kp = np.full((5, 2), np.nan)
             for k, v in keypoints.items():
                 if v is not None:
-                    kp[KEYPOINT_NAMES.index(k)] = as_matrix(f"keypoints[{k!r}]", v, (2,))
+                    p = as_array(f"keypoints[{k!r}]", v, "an (x, y) pair").astype(np.float64)
+                    if p.shape != (2,):
+                        raise ShapeError(f"`keypoints[{k!r}]` must be an (x, y) pair, got shape {p.shape}")
+                    kp[KEYPOINT_NAMES.index(k)] = p  # NaN: missing, as in the array form
             return cls(kp, **kwargs)
         return cls(keypoints, **kwargs)

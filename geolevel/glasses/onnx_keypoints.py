@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_matrix, as_scalar, unit_float
+from ..validate import as_image, as_int, as_matrix, as_options, as_scalar, unit_float
 from .evidence import GlassEvidence
 
 #: SPILL's crop: the network's input side (px) and the padding on each side (share of the box).
@@ -182,9 +182,7 @@ class OnnxKeypointModel:
     """
 
     def __init__(self, path, options: OnnxKeypointOptions | None = None):
-        self.options = options or OnnxKeypointOptions()
-        if not isinstance(self.options, OnnxKeypointOptions):
-            raise InputError(f"`options` must be OnnxKeypointOptions, got {type(self.options).__name__}")
+        self.options = as_options("options", options, OnnxKeypointOptions)
         self.path = Path(path)
         self._session, inp = cpu_session(self.path, self.options.threads)
         shape = tuple(inp.shape)

@@ -26,9 +26,9 @@ from ..validate import as_int
 from .groundtruth import SceneSolid, dtld_label, liquid_surface_mask, raycast, seen_contact_line
 from .scene import SceneOptions, SceneSpec, sample_scene
 
-#: Contact-curve points used for the ground truth (before the front half is taken).
 #: Largest image rendered (pixels): 8K UHD is 33 Mpx; the float buffers of a bigger one need tens of GiB.
 MAX_RENDER_PIXELS = 40e6
+#: Contact-curve points used for the ground truth (before the front half is taken).
 GT_CURVE_POINTS = 512
 #: Points kept in the written contact lines (the format asks for at least 20).
 GT_LINE_POINTS = 64

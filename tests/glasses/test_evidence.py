@@ -32,7 +32,9 @@ def test_bad_evidence_is_named(kwargs, error, match):
 
 
 def test_bad_named_keypoints_are_named():
-    with pytest.raises(ShapeError, match=r"`keypoints\['bottom_front'\]` must be a \(2,\) array"):
+    with pytest.raises(ShapeError, match=r"`keypoints\['bottom_front'\]` must be an \(x, y\) pair, got shape \(3,\)"):
         GlassEvidence.from_keypoints({"bottom_front": [1, 2, 3]})
-    with pytest.raises(DTypeError, match=r"`keypoints\['bottom_front'\]` must be a numeric array"):
+    with pytest.raises(DTypeError, match=r"`keypoints\['bottom_front'\]` must be an \(x, y\) pair, got str"):
         GlassEvidence.from_keypoints({"bottom_front": "ab"})
+    # NaN is a missing keypoint in both forms.
+    assert not GlassEvidence.from_keypoints({"bottom_front": [np.nan, np.nan]}).has_keypoint.any()

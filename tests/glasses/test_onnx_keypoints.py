@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from geolevel import Camera
-from geolevel.errors import InputError, MissingFileError, ShapeError
+from geolevel.errors import DTypeError, InputError, MissingFileError, ShapeError
 from geolevel.glasses import estimate_glass
 from geolevel.glasses.evidence import GlassEvidence
 from geolevel.glasses.onnx_keypoints import OnnxKeypointModel, OnnxKeypointOptions, crop_affine, decode_heatmaps, uncrop
@@ -107,7 +107,7 @@ def test_contract_violations_raise(tmp_path):
         crop_affine([0, 0, 0, 10])
     with pytest.raises(InputError, match="std"):
         OnnxKeypointOptions(std=(0.2, 0.0, 0.2))
-    with pytest.raises(InputError, match="options"):
+    with pytest.raises(DTypeError, match="`options` must be OnnxKeypointOptions or None, got dict"):
         OnnxKeypointModel(_constant_model(tmp_path, np.zeros((5, 8, 8))), options={"min_peak": 0.2})
 
 
