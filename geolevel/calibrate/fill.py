@@ -502,11 +502,20 @@ def expected_level(container: Container, volume: float, options: FillCalibration
     (28.03, 5.84)
     """
     opt = _check_options(options)
-    dims = _dims_m(_check_container(container))
+    # More than the outside encloses is a unit mistake or the wrong entry.
+    return _expected_level(_check_container(container), _check_volume(container, volume, opt.volume_sigma), opt)
+
+
+def _expected_level(container: Container, volume: float, opt: FillCalibrationOptions) -> tuple[float, float]:
+    """`expected_level` of a checked volume, also for the entries a calibration refits.
+
+    More than the cavity holds is evidence of a too-thick wall: the level sits at the brim. A
+    refit entry (scale fitted a little low) may enclose less than a volume checked against the
+    original one; it is clamped the same way, not refused mid-calibration.
+    """
+    dims = _dims_m(container)
     closed = bool(container.spec.get("closed", False))
-    # More than the cavity holds is evidence of a too-thick wall (the level sits at the brim);
-    # more than the outside encloses is a unit mistake or the wrong entry.
-    v = min(_check_volume(container, volume, opt.volume_sigma), container.capacity())
+    v = min(volume, container.capacity())
     h = container.height_for_volume(v)
     z = container.inner_bottom() + h
     area = max(_area(container, dims, closed, z), 1e-12)
@@ -600,15 +609,9 @@ def _check_image(item, where: str) -> None:
         as_scalar("volume", item.volume, nonnegative=True)
         if item.up_in_camera is not None:
             as_direction("up_in_camera", item.up_in_camera)
-        others = item.placements
-        if isinstance(others, (str, bytes)) or not isinstance(others, Sequence):
-            raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, "
-                             f"got {type(others).__name__}")
-        for i, pair in enumerate(others):
-            if not (isinstance(pair, (tuple, list)) and len(pair) == 2 and isinstance(pair[0], Container)):
-                raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, "
-                                 f"got {type(pair).__name__}")
-            as_rigid(f"placements[{i}][1]", pair[1])
+        from ..estimate.api import check_placements
+
+        check_placements(item.placements)
     except (ValueError, TypeError) as err:
         raise type(err)(f"`{where}` ({item.name}): {err}") from err
 
@@ -647,7 +650,9 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     """
     _check_container(container)
     _check_image(item, "item")
-    return _observe(container, item, _check_options(options), _check_estimator_options(estimator_options))
+    opt = _check_options(options)
+    _check_volume(container, item.volume, opt.volume_sigma, f"`item` ({item.name}): ")
+    return _observe(container, item, opt, _check_estimator_options(estimator_options))
 
 
 def _observe(container: Container, item: FillImage, opt: FillCalibrationOptions, estimator_options):
@@ -658,7 +663,7 @@ def _observe(container: Container, item: FillImage, opt: FillCalibrationOptions,
 
     T = np.asarray(item.camera_from_container, dtype=np.float64)
     placements = [(container, T), *item.placements]
-    h0, sigma = expected_level(container, item.volume, opt)
+    h0, sigma = _expected_level(container, item.volume, opt)
     window = (max(0.0, h0 - opt.window_sigmas * sigma), h0 + opt.window_sigmas * sigma)
     est_opt = replace(estimator_options, height_range=window)
     est = estimate_levels(item.image, item.camera, placements, item.up_in_camera, est_opt)[0]

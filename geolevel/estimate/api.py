@@ -463,15 +463,28 @@ def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus):
     return float(np.clip(np.mean(hs), 0.0, hmax))
 
 
-def _check_placements(placements) -> list:
-    """``placements`` as a list of ``(Container, rigid (4, 4) camera_from_container)``, or an error naming the bad one."""
+def check_placements(placements) -> list:
+    """``placements`` as a list of ``(Container, rigid (4, 4) camera_from_container)``, or an error naming the bad one.
+
+    Examples
+    --------
+    >>> from geolevel import catalog
+    >>> len(check_placements([(catalog.load("beaker-250ml"), np.eye(4))]))
+    1
+    >>> check_placements([("beaker-250ml", np.eye(4))])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `placements[0][0]` must be a geolevel Container, got str
+    """
     if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
         raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
     items = []
     for i, p in enumerate(placements):
-        if not (isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], Container)):
+        if not (isinstance(p, (tuple, list)) and len(p) == 2):
             raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
                              + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
+        if not isinstance(p[0], Container):
+            raise DTypeError(f"`placements[{i}][0]` must be a geolevel Container, got {type(p[0]).__name__}")
         items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
     return items
 
@@ -485,7 +498,7 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
-    items = _check_placements(placements)
+    items = check_placements(placements)
     return _by_depth(items, _outlines(camera, items))
 
 
@@ -527,7 +540,7 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
     image with ``[read_level(image, p) for p in prepared]``.
     """
-    items = _check_placements(placements)
+    items = check_placements(placements)
     outlines = _outlines(camera, items)
     return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)
             for (c, T), own, (occ, far) in zip(items, outlines, _by_depth(items, outlines))]

@@ -359,7 +359,7 @@ ITEM = FillImage("x.png", np.zeros((120, 160, 3), np.uint8), CAM, LOOK, 50e-6)
     ({"up_in_camera": [0, 0, 0]}, InputError, r"`item` \(x.png\): `up_in_camera` must be a non-zero direction"),
     ({"up_in_camera": [0, 1]}, ShapeError, r"`item` \(x.png\): `up_in_camera` must be a \(3,\) vector"),
     ({"placements": None}, DTypeError, r"`item` \(x.png\): `placements` must be a sequence of \(Container, camera_from_container\) pairs"),
-    ({"placements": [("cup", LOOK)]}, DTypeError, r"`item` \(x.png\): `placements\[0\]` must be a \(Container, camera_from_container\) pair"),
+    ({"placements": [("cup", LOOK)]}, DTypeError, r"`item` \(x.png\): `placements\[0\]\[0\]` must be a geolevel Container, got str"),
 ])
 def test_observe_checks_the_image(change, err, message):
     c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
