@@ -212,6 +212,23 @@ def unit_float(image: np.ndarray) -> np.ndarray:
     return image.astype(np.float32)
 
 
+def as_bool(name: str, value) -> bool:
+    """``value`` as a Python bool if it is one (numpy's too), else an error naming ``name``: "yes" and 1 are not.
+
+    Examples
+    --------
+    >>> as_bool("closed", np.True_)
+    True
+    >>> as_bool("closed", "yes")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `closed` must be a bool, got 'yes'
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise DTypeError(f"`{name}` must be a bool, got {value!r}")
+    return bool(value)
+
+
 def as_options(name: str, value, cls, default=None):
     """``value`` if it is a ``cls``, ``default`` (else ``cls()``) if it is None, else an error naming ``name``.
 

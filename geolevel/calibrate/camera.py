@@ -37,7 +37,7 @@ from ..errors import DTypeError
 from ..markers.board import BoardSpec, detect_board, gray_u8
 from ..markers.pose import _rigid_from_rvec
 from ..tolerances import SAME_VIEW_PX
-from ..validate import as_int, as_options, as_scalar
+from ..validate import as_bool, as_int, as_options, as_scalar
 
 
 @dataclass(frozen=True)
@@ -91,8 +91,7 @@ class CalibrationOptions:
         as_scalar("max_corner_error", self.max_corner_error, positive=True)
         as_int("min_images", self.min_images, minimum=3)
         for name in ("fix_k3", "zero_tangential", "fix_aspect_ratio"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise DTypeError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
+            as_bool(name, getattr(self, name))
 
 
 @dataclass(frozen=True, eq=False)

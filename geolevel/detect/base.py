@@ -37,7 +37,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import DTypeError, InputError, ShapeError
-from ..validate import as_int, as_matrix, as_points, as_scalar
+from ..validate import as_bool, as_int, as_matrix, as_points, as_scalar
 
 
 def as_boxes(name: str, boxes) -> np.ndarray:
@@ -292,9 +292,7 @@ class DetectorOptions:
                 raise InputError(f"`{name}` must be in [0, 1], got {v}")
             object.__setattr__(self, name, v)
         object.__setattr__(self, "max_detections", as_int("max_detections", self.max_detections, minimum=1))
-        if not isinstance(self.class_agnostic, (bool, np.bool_)):
-            raise DTypeError(f"`class_agnostic` must be a bool, got {type(self.class_agnostic).__name__}")
-        object.__setattr__(self, "class_agnostic", bool(self.class_agnostic))
+        object.__setattr__(self, "class_agnostic", as_bool("class_agnostic", self.class_agnostic))
 
 
 def as_class_names(name: str, class_names) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ import numpy as np
 from ..camera import project_points
 from ..physics import meniscus_seen, wall_ior
 from ..tolerances import NORM_EPS
-from ..validate import as_direction
+from ..validate import as_direction, as_options
 from .evidence import Evidence, oriented_response, sample
 from .options import EstimatorOptions
 
@@ -180,7 +180,7 @@ def score_curves(ev: Evidence, curves: CurveSet | ScorePlan, visible_fn=None, op
     were given to it; ``options`` still says whether both halves combine): a fixed set of
     hypotheses is planned once and scored on every image.
     """
-    opt = options or EstimatorOptions()
+    opt = as_options("options", options, EstimatorOptions)
     plan = curves if isinstance(curves, ScorePlan) else plan_scores(ev.origin, curves, visible_fn, opt, back_ok)
     edge = oriented_response(ev, plan.edge_xy, plan.normals)
     # Appearance change: mean colour of a band on each side (contrast_px to 3 contrast_px away).

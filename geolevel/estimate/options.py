@@ -4,10 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..errors import DTypeError, InputError
-from ..validate import as_int, as_scalar
+from ..validate import as_bool, as_int, as_scalar
 
 #: Widest band (px) around the container's own edges that `EstimatorOptions.structure_px` may ignore.
 MAX_STRUCTURE_PX = 50.0
@@ -166,8 +164,7 @@ class EstimatorOptions:
         if not 8 <= as_int("generators", self.generators) <= 2048:
             raise InputError(f"`generators` must be 8 to 2048, got {self.generators}")
         for name in ("rectify", "subpixel", "refraction", "meniscus", "both_halves"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise DTypeError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
+            as_bool(name, getattr(self, name))
         if not 0 < as_scalar("background_agreement", self.background_agreement) <= 1:
             raise InputError(f"`background_agreement` must be in (0, 1], got {self.background_agreement}")
         as_scalar("liquid_delta_e", self.liquid_delta_e, nonnegative=True)

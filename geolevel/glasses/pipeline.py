@@ -20,7 +20,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
-from ..validate import as_image
+from ..validate import as_bool, as_image
 from . import result as R
 from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
@@ -172,8 +172,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
         raise DTypeError(f"`plane` must be a geolevel Plane (geolevel.pose.Plane), got {type(plane).__name__}")
     if keypoint_model is not None and not callable(getattr(keypoint_model, "predict", None)):
         raise DTypeError(f"`keypoint_model` must have a predict(image, bbox) method, got {type(keypoint_model).__name__}")
-    if not isinstance(refine_level, (bool, np.bool_)):
-        raise DTypeError(f"`refine_level` must be a bool, got {refine_level!r}")
+    as_bool("refine_level", refine_level)
     img = as_image("image", image)
     if img.shape[:2] != (camera.height, camera.width):
         # The lift unprojects the keypoints with this camera: another image size puts every ray off.

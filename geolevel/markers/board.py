@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DTypeError, InputError, ShapeError
-from ..validate import as_image, as_int, as_scalar
+from ..validate import as_bool, as_image, as_int, as_scalar
 
 #: Whole-family dictionaries probed when no marker of the board's dictionary is seen, to tell
 #: "another dictionary" from "no board": every smaller predefined dictionary is a prefix of one.
@@ -138,8 +138,7 @@ class BoardSpec:
         object.__setattr__(self, "square_length", sq)
         object.__setattr__(self, "marker_length", mk)
         check_dictionary(self.dictionary)
-        if not isinstance(self.legacy_pattern, bool):
-            raise DTypeError(f"`legacy_pattern` must be a bool, got {type(self.legacy_pattern).__name__}")
+        object.__setattr__(self, "legacy_pattern", as_bool("legacy_pattern", self.legacy_pattern))
         available = dictionary_size(self.dictionary)
         if self.n_markers > available:
             raise InputError(f"`dictionary` {self.dictionary} has {available} markers, a {self.squares_x}x{self.squares_y} "

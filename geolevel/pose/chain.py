@@ -55,6 +55,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..transforms import rotation_about
+from ..validate import as_options
 from .initial import pose_from_box
 from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, outline_in_front, refine_pose, refine_poses, search_evidence
 
@@ -126,7 +127,7 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
             every[i].append(fit)
             if best[i] is None or _better(fit, best[i]):
                 best[i] = fit
-    opt = options or RefineOptions()
+    opt = as_options("options", options, RefineOptions)
     for i, (k, fit) in enumerate(zip(todo, best)):
         out[k] = _ambiguity_check(camera, containers[k], fit, every[i], opt) if n_turns > 1 else fit
     if opt.tilt_probe_deg > 0:

@@ -63,7 +63,7 @@ from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import DTypeError, InputError
 from ..tolerances import MIN_DEPTH_M
 from ..transforms import as_rigid
-from ..validate import as_image, as_int, as_options, as_points, as_scalar
+from ..validate import as_bool, as_image, as_int, as_options, as_points, as_scalar
 from .initial import PlanePose, plane_motion, pose_on_plane
 from .plane import Plane
 
@@ -215,8 +215,7 @@ class RefineOptions:
         for name in ("search_yaw", "canny_low", "loop_weight", "min_inlier_fraction", "min_support", "support_margin"):
             as_scalar(name, getattr(self, name), nonnegative=True)
         for name in ("grid_search", "colour"):
-            if not isinstance(getattr(self, name), bool):
-                raise DTypeError(f"`{name}` must be a bool, got {type(getattr(self, name)).__name__}")
+            as_bool(name, getattr(self, name))
         as_int("bins", self.bins, minimum=2)
         as_int("max_points", self.max_points, minimum=8)
         as_int("rounds", self.rounds, minimum=1)
@@ -1113,7 +1112,7 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
     ins = list(initials)
     if len(cs) != len(ins):
         raise InputError(f"`initials` must have one entry per container ({len(cs)}), got {len(ins)}")
-    opt = _check_inputs(image, camera, cs[0] if cs else None, plane, options) if cs else (options or RefineOptions())
+    opt = _check_inputs(image, camera, cs[0] if cs else None, plane, options) if cs else as_options("options", options, RefineOptions)
     for k, c in enumerate(cs):
         if not isinstance(c, Container):
             raise DTypeError(f"`containers[{k}]` must be a geolevel Container, got {type(c).__name__}")
@@ -1161,7 +1160,7 @@ def search_evidence(image, camera: Camera, containers, plane: Plane, initials, o
     Computed once, it serves every `refine_poses` call on the same image whose starts lie within
     those regions (several yaw starts, say).
     """
-    opt = options or RefineOptions()
+    opt = as_options("options", options, RefineOptions)
     cs = list(containers)
     poses = [_as_plane_pose(p, plane, c) for p, c in zip(initials, cs)]
     regions = [_search_region_px(camera, p, _Model(c, 16), opt) for p, c in zip(poses, cs)]

@@ -39,7 +39,7 @@ from ..markers.board import BoardSpec, board_image
 from ..markers.pose import marker_corners_in_marker, marker_image
 from ..pose.plane import Plane
 from ..transforms import as_rigid, invert, look_at, rotation_about
-from ..validate import as_int, as_scalar
+from ..validate import as_int, as_options, as_scalar
 
 #: Reflectance of the printed black and of the paper (matte laser print on white paper).
 INK_REFLECTANCE, PAPER_REFLECTANCE = 0.04, 0.85
@@ -198,7 +198,7 @@ def board_layout(spec: BoardSpec, options: BoardViewOptions | None = None) -> Bo
     """
     if not isinstance(spec, BoardSpec):
         raise DTypeError(f"`spec` must be a BoardSpec, got {type(spec).__name__}")
-    opt = options or BoardViewOptions()
+    opt = as_options("options", options, BoardViewOptions)
     w, h = spec.size
     world_from_board = np.diag([1.0, -1.0, -1.0, 1.0])
     world_from_board[:3, 3] = [-w / 2, h / 2, opt.thickness]
@@ -440,7 +440,7 @@ def render_board_views(layout: BoardLayout, camera: Camera, n_views: int, rng=No
     from .render import _canvas, postprocess
     from .scene import SceneSpec
 
-    opt = options or BoardRenderOptions()
+    opt = as_options("options", options, BoardRenderOptions)
     gen = np.random.default_rng(rng)
     camera_from_world = sample_cameras(layout, camera, n_views, gen)
     mi = init_mitsuba()

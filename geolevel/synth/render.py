@@ -20,9 +20,9 @@ import numpy as np
 from ..camera import Camera
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..dataset.writer import DatasetWriter, InstanceRecord
-from ..errors import DTypeError, InputError
+from ..errors import InputError
 from ..physics import wall_ior
-from ..validate import as_int
+from ..validate import as_bool, as_int, as_options
 from .groundtruth import SceneSolid, dtld_label, liquid_surface_mask, raycast, seen_contact_line
 from .scene import SceneOptions, SceneSpec, sample_scene
 
@@ -64,8 +64,7 @@ class RenderOptions:
         as_int("spp", self.spp, minimum=1)
         as_int("max_depth", self.max_depth, minimum=1)
         as_int("segments", self.segments, minimum=3)
-        if not isinstance(self.depth, (bool, np.bool_)):
-            raise DTypeError(f"`depth` must be a bool, got {self.depth!r}")
+        as_bool("depth", self.depth)
 
 
 def _canvas(camera: Camera):
@@ -197,7 +196,7 @@ def render_frame(spec: SceneSpec, options: RenderOptions | None = None):
     """Render one scene: ``(rgb uint8 (H, W, 3), instance records, sensed depth (m) or None)``."""
     from .mitsuba_scene import render_linear
 
-    opt = options or RenderOptions()
+    opt = as_options("options", options, RenderOptions)
     K, w, h, maps = _canvas(spec.camera)
     linear = render_linear(spec, width=w, height=h, K=K, spp=opt.spp, max_depth=opt.max_depth, segments=opt.segments)
     rgb = postprocess(linear, spec, maps)

@@ -28,7 +28,7 @@ from ..container import Container
 from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import InputError
 from ..transforms import invert, look_at, rotation_about
-from ..validate import as_scalar
+from ..validate import as_options, as_scalar
 from .materials import LIQUIDS, Liquid
 
 #: Gap (m) between a container's lowest point and the table: a coplanar bottom z-fights.
@@ -188,7 +188,7 @@ def sample_scene(seed, containers, *, width: int, height: int, options: SceneOpt
         Image size in pixels.
     options : SceneOptions
     """
-    opt = options or SceneOptions()
+    opt = as_options("options", options, SceneOptions)
     if not containers:
         raise InputError("`containers` must not be empty")
     rng = np.random.default_rng(seed)
@@ -315,7 +315,7 @@ def fill_series(seed, container: Container, volumes, *, width: int, height: int,
     >>> bool(np.array_equal(specs[0].camera_from_world, specs[1].camera_from_world))
     True
     """
-    base = options or SceneOptions()
+    base = as_options("options", options, SceneOptions)
     opt = replace(base, max_containers=1, p_empty=0.0, p_full=0.0, p_tilted=0.0, p_lying=0.0)
     spec = sample_scene(seed, [container], width=width, height=height, options=opt)
     if not spec.instances:
