@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -312,9 +311,9 @@ def save_camera(path, camera: Camera) -> None:
     """Write a camera file (JSON), creating its folder."""
     if not isinstance(camera, Camera):
         raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(camera.to_dict(), indent=2) + "\n")
+    from .dataset.files import output_path
+
+    output_path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n")
 
 
 def distort_normalized(dist: np.ndarray, xn: np.ndarray) -> np.ndarray:

@@ -45,6 +45,7 @@ def cmd_board(args) -> int:
     import cv2
 
     from ..conventions import mm_to_m
+    from ..dataset.files import output_path
     from ..errors import DatasetError
     from ..markers import board_image
 
@@ -53,7 +54,7 @@ def cmd_board(args) -> int:
     out = Path(args.out)
     if not cv2.haveImageWriter(str(out)):
         raise DatasetError(f"{out}: no image format for the extension {out.suffix!r}; use .png or .jpg")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    output_path(out)
     if out.suffix.lower() == ".png":
         ok, data = cv2.imencode(".png", img)
         if not ok:

@@ -163,7 +163,7 @@ def cmd_eval(args) -> int:
         write_text(args.json, json.dumps(results, indent=1, default=float))
     plots = {}
     if args.report:
-        from ..dataset.files import output_path, write_rgb
+        from ..dataset.files import write_rgb
         from ..report_plots import error_plots
 
         rep = output_path(args.report)  # checked before the plots are written beside it
