@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DTypeError, InputError, ShapeError
-from .validate import _as_float_array, as_int, as_points, as_scalar, choice
+from .validate import as_array, as_int, as_points, as_scalar, choice
 
 #: CL-IoU line width (px) at 1280 px image width, as in the DTLD evaluation code.
 CL_WIDTH_PX_AT_1280 = 30.0
@@ -44,7 +44,7 @@ _MAX_COORD_PX = 2.0**30
 
 def _as_values(name: str, value) -> np.ndarray:
     """``value`` as a finite 1-D float64 array, or an error naming ``name``."""
-    arr = _as_float_array(name, value)
+    arr = as_array(name, value, "a numeric array").astype(np.float64)
     if arr.ndim != 1:
         raise ShapeError(f"`{name}` must be a 1-D array, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
