@@ -119,6 +119,8 @@ def _new_container(args):
     for k in ("outer_radius", "bottom_outer_radius", "top_outer_radius", "width", "depth", "height"):
         if getattr(args, k) is not None:
             raise InputError(f"`--{k.replace('_', '-')}` goes with `--kind`; a mesh has its own dimensions")
+    if args.closed:
+        raise InputError("`--closed` is for a box (`--kind box`); a mesh's cavity says whether it is closed")
     if args.unit is None:
         raise InputError("`--mesh` needs `--unit` (mm, cm, m or in): a mesh file does not say its unit")
     mm = 1.0 / 1000.0
@@ -148,8 +150,12 @@ def cmd_container_new(args) -> int:
     path = folder / f"{catalog.check_entry_name(args.name)}.json"
     if path.exists() and not args.force:
         raise CatalogError(f"{path} already exists; pass --force to replace it")
-    if args.preview is not None and not str(args.preview).lower().endswith(".png"):
-        raise CatalogError(f"`--preview` must be a .png file, got {args.preview!r}")
+    if args.preview is not None:
+        if not str(args.preview).lower().endswith(".png"):
+            raise CatalogError(f"`--preview` must be a .png file, got {args.preview!r}")
+        from ..dataset.files import output_path
+
+        output_path(args.preview)  # before the entry is written, not after
     c, spec = _new_container(args)
     if c.capacity() < MIN_CAPACITY_M3:
         raise InputError(f"{c.name!r} holds {c.capacity() * 1e6:.3g} mL, under the {MIN_CAPACITY_M3 * 1e9:g} uL of a 1536-well plate's "

@@ -18,6 +18,7 @@ def cmd_synth(args) -> int:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     if args.max_containers is not None and args.max_containers < 1:
         raise InputError(f"--max-containers must be >= 1, got {args.max_containers}")
+    _refuse_to_overwrite(args)
     names = args.containers or [n for n in catalog.names()]
     containers = {k + 1: catalog.load(n) for k, n in enumerate(sorted(names))}
     kw = {}
@@ -34,6 +35,26 @@ def cmd_synth(args) -> int:
                    images_per_scene=args.images_per_scene, first_scene=args.first_scene,
                    progress=Progress("synth"), rgb_ext=".jpg" if args.jpg else ".png")
     return 0
+
+
+def _refuse_to_overwrite(args) -> None:
+    """An error when scene folders to render exist already and ``--force`` is not given.
+
+    Adding scenes to a dataset (``--first-scene``) is a use; replacing rendered ones by accident is not.
+    """
+    from pathlib import Path
+
+    from ..errors import DatasetError
+
+    if args.force or args.images_per_scene < 1 or args.first_scene < 0:
+        return
+    per_scene = len(args.fill_ml) if args.fill_ml else args.images_per_scene
+    n_images = args.scenes * len(args.fill_ml) if args.fill_ml else args.scenes
+    folders = [Path(args.out) / args.split / f"{args.first_scene + i:06d}" for i in range(-(-n_images // per_scene))]
+    there = [f for f in folders if f.is_dir() and any(f.iterdir())]
+    if there:
+        raise DatasetError(f"{there[0]} exists already ({len(there)} of the {len(folders)} scene folders to write): "
+                           "pass --force to replace them, or --first-scene to add after them")
 
 
 def _synth_fill(args, containers, scene_options, render_options) -> int:
@@ -135,6 +156,7 @@ def register(sub) -> None:
     s.add_argument("--first-scene", type=int, default=1, help="number of the first scene folder (default 1)")
     s.add_argument("--no-depth", action="store_true", help="do not write depth images")
     s.add_argument("--jpg", action="store_true", help="write rgb as JPEG (quality 95) instead of PNG")
+    s.add_argument("--force", action="store_true", help="replace scene folders that exist already")
     s.add_argument("--fill-ml", nargs="+", type=float, metavar="ML",
                    help="render fill series instead: one container (`--containers`, a name or an entry file) standing at "
                         "one spot holding each volume in turn; `--scenes` such series, each its own spot, camera and light")

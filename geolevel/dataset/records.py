@@ -12,6 +12,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..container import Container
+from ..errors import DatasetError
 
 
 @dataclass(frozen=True)
@@ -133,4 +134,9 @@ class Frame:
         from .files import read_mask
 
         path = self.mask_path(kind, gt_idx)
-        return read_mask(path) if path.is_file() else None
+        if not path.is_file():
+            return None
+        mask = read_mask(path)
+        if mask.shape != (self.camera.height, self.camera.width):
+            raise DatasetError(f"{path}: the mask is {mask.shape[1]}x{mask.shape[0]}, the image {self.camera.width}x{self.camera.height}")
+        return mask

@@ -127,6 +127,9 @@ def test_new_from_outer_and_inner_meshes(user_catalog, tmp_path, outer_stl):
         (["--mesh", "{mesh}", "--wall", "1"], r"`--mesh` needs `--unit`"),
         (["--mesh", "{mesh}", "--unit", "mm"], r"give exactly one of `inner_path`"),
         (["--mesh", "{mesh}", "--unit", "mm", "--height", "5", "--wall", "1"], r"`--height` goes with `--kind`"),
+        (["--mesh", "{mesh}", "--unit", "mm", "--wall", "1", "--closed"], r"`--closed` is for a box \(`--kind box`\)"),
+        (["--kind", "cylinder", "--outer-radius", "10", "--height", "50", "--wall", "1", "--bottom", "1", "--preview", "{tmp}"],
+         r"is a folder: give a file path to write"),
         (["--mesh", "{mesh}", "--unit", "mm", "--wall", "-1"], r"outer.stl: `wall` must be > 0, got -1 mm"),
         (["--mesh", "{mesh}", "--unit", "mm", "--wall", "30", "--pitch-mm", "2"], r"outer.stl: `wall` \(30 mm\) leaves no cavity"),
         (["--mesh", "{mesh}", "--unit", "mm", "--wall", "2", "--bottom", "60"], r"outer.stl: `bottom` \(60 mm\) must be less than the mesh's height \(50 mm\)"),
@@ -137,7 +140,8 @@ def test_new_from_outer_and_inner_meshes(user_catalog, tmp_path, outer_stl):
 def test_bad_input_is_a_clear_error(user_catalog, tmp_path, outer_stl, capsys, args, message):
     m = trimesh.creation.cylinder(radius=25, height=50, sections=32)
     trimesh.Trimesh(m.vertices, m.faces[:-4], process=False).export(tmp_path / "holed.stl")
-    paths = {"mesh": outer_stl, "missing": tmp_path / "missing.stl", "holed": tmp_path / "holed.stl"}
+    paths = {"mesh": outer_stl, "missing": tmp_path / "missing.stl", "holed": tmp_path / "holed.stl", "tmp": tmp_path / "p.png"}
+    (tmp_path / "p.png").mkdir()
     args = [a.format(**paths) for a in args]
     assert main(["container", "new", "x", *args]) == 2
     err = capsys.readouterr().err

@@ -133,6 +133,11 @@ def test_masks(written):
     assert frame.load_mask("mask", 0) is None
     with pytest.raises(InputError, match=r"`kind` must be one of \['mask', 'mask_liquid_surface', 'mask_visib'\], got 'masks'"):
         frame.mask_path("masks", 0)
+    from geolevel.dataset.files import write_mask
+
+    write_mask(scene(root) / "mask_visib" / "000000_000001.png", np.ones((10, 10), bool))
+    with pytest.raises(DatasetError, match=rf"000000_000001.png: the mask is 10x10, the image {W}x{H}"):
+        frame.load_mask("mask_visib", 1)
 
 
 # ---- DTLD quirks ----------------------------------------------------------------------------

@@ -177,3 +177,15 @@ def test_synth_refuses_what_it_cannot_render_before_writing(tmp_path, capsys, ex
     assert main(["synth", *base, *extra, "--containers", "beaker-250ml"]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_synth_does_not_replace_rendered_scenes_without_force(tmp_path, capsys):
+    from geolevel.cli import main
+
+    scene = tmp_path / "x" / "test" / "000002"
+    scene.mkdir(parents=True)
+    (scene / "scene_gt.json").write_text("{}")
+    args = ["synth", "--out", str(tmp_path / "x"), "--scenes", "3", "--seed", "4", "--size", "64x48", "--images-per-scene", "1"]
+    assert main([*args, "--containers", "beaker-250ml"]) == 2
+    assert "000002 exists already (1 of the 3 scene folders to write): pass --force" in capsys.readouterr().err
+    assert (scene / "scene_gt.json").read_text() == "{}"
