@@ -54,7 +54,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..transforms import rotation_about
+from ..transforms import as_rigid, rotation_about
 from ..validate import as_options
 from .initial import pose_from_box
 from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, outline_in_front, refine_pose, refine_poses, search_evidence
@@ -310,8 +310,8 @@ def pose_errors(camera_from_container, camera_from_container_gt, container) -> t
     >>> [round(v, 9) for v in pose_errors(np.eye(4) @ flip, np.eye(4), flask)]
     [0.0, 0.0]
     """
-    T = np.asarray(camera_from_container, dtype=np.float64)
-    G = np.asarray(camera_from_container_gt, dtype=np.float64)
+    T = as_rigid("camera_from_container", camera_from_container)
+    G = as_rigid("camera_from_container_gt", camera_from_container_gt)
     if container.kind in ("cylinder", "frustum"):
         return float(np.linalg.norm(T[:3, 3] - G[:3, 3])), float(np.arccos(np.clip(T[:3, 2] @ G[:3, 2], -1.0, 1.0)))
     flips = [np.diag([1.0, 1.0, 1.0]), np.diag([-1.0, -1.0, 1.0])]

@@ -91,7 +91,7 @@ def test_camera_inside_container_is_an_error():
     c = _beaker()
     T = np.eye(4)
     T[:3, 3] = [0.0, 0.0, -0.05]  # camera at the container's mid-height, on its axis
-    with pytest.raises(InputError, match="inside the container"):
+    with pytest.raises(InputError, match=r"inside the container \(0.05 m away; translations are metres"):
         estimate_level(np.zeros((480, 640, 3), np.uint8), CAM, c, T)
 
 

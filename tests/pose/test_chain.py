@@ -53,6 +53,12 @@ def test_one_box_per_container():
         poses_from_boxes(np.zeros((480, 640, 3), np.uint8), CAM, [c, c], TABLE, [[1, 2, 3, 4]])
 
 
+def test_pose_errors_name_a_pose_that_is_not_one():
+    beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    with pytest.raises(InputError, match="`camera_from_container_gt`"):
+        pose_errors(np.eye(4), np.full((4, 4), np.nan), beaker)
+
+
 def test_pose_errors_know_the_symmetries():
     beaker = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
     tray = box("t", width=0.06, depth=0.03, height=0.05, wall=0.001, bottom=0.001)
