@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -227,6 +228,26 @@ def as_bool(name: str, value) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise DTypeError(f"`{name}` must be a bool, got {value!r}")
     return bool(value)
+
+
+def as_sequence(name: str, value, what: str) -> tuple:
+    """``value`` as a tuple if it is a list, tuple or other sequence, else an error naming ``name``.
+
+    A string, or a single array or path, is iterable too (by characters or rows): refused, not taken
+    apart. ``what`` completes the message: "a sequence (list or tuple) of <what>".
+
+    Examples
+    --------
+    >>> as_sequence("images", ["a.png", "b.png"], "image paths")
+    ('a.png', 'b.png')
+    >>> as_sequence("images", "a.png", "image paths")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `images` must be a sequence (list or tuple) of image paths, got str
+    """
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {what}, got {type(value).__name__}")
+    return tuple(value)
 
 
 def as_options(name: str, value, cls, default=None):

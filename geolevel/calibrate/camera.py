@@ -26,7 +26,6 @@ Examples
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from ..errors import DTypeError
 from ..markers.board import BoardSpec, detect_board, gray_u8
 from ..markers.pose import _rigid_from_rvec
 from ..tolerances import SAME_VIEW_PX
-from ..validate import as_bool, as_int, as_options, as_scalar
+from ..validate import as_bool, as_int, as_options, as_scalar, as_sequence
 
 
 @dataclass(frozen=True)
@@ -290,10 +289,7 @@ def calibrate_camera(images, spec: BoardSpec, options: CalibrationOptions | None
     if not isinstance(spec, BoardSpec):
         raise DTypeError(f"`spec` must be a BoardSpec, got {type(spec).__name__}")
     opt = as_options("options", options, CalibrationOptions)
-    # A single array or path is iterable too, by rows or characters: refused, not taken apart.
-    if isinstance(images, (str, bytes)) or not isinstance(images, Sequence):
-        raise DTypeError(f"`images` must be a sequence (list or tuple) of image arrays or paths, got {type(images).__name__}")
-    items = list(images)
+    items = list(as_sequence("images", images, "image arrays or paths"))
     loaded = []
     for k, item in enumerate(items):
         name, img = _load(item, k)

@@ -40,7 +40,6 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,7 +51,7 @@ from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, InputError, ShapeError
 from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M
 from ..transforms import as_rigid
-from ..validate import as_direction, as_image, as_int, as_options, as_scalar
+from ..validate import as_direction, as_image, as_int, as_options, as_scalar, as_sequence
 
 #: The parameters a fill calibration can fit, in this order.
 PARAMETERS = ("bottom", "wall", "scale")
@@ -237,9 +236,7 @@ def _check_options(options) -> FillCalibrationOptions:
 
 def _check_sequence(name: str, value, of: type) -> tuple:
     """``value`` as a tuple of ``of`` objects, or an error naming ``name`` or the index of the first stranger."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-        raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {of.__name__}, got {type(value).__name__}")
-    items = tuple(value)
+    items = as_sequence(name, value, of.__name__)
     for k, item in enumerate(items):
         if not isinstance(item, of):
             raise DTypeError(f"`{name}[{k}]` must be a {of.__name__}, got {type(item).__name__}")
