@@ -15,7 +15,10 @@ Examples
 
 from __future__ import annotations
 
+import numpy as np
+
 from .errors import InputError
+from .tolerances import NORM_EPS
 
 #: Wall refractive indices by catalog material (borosilicate 1.47, soda-lime 1.52: "glass" 1.5).
 WALL_IOR = {"glass": 1.5, "polystyrene": 1.59, "polypropylene": 1.49, "pet": 1.575}
@@ -74,3 +77,40 @@ def meniscus_seen(material: str | None) -> float:
     (2.125, 0.0)
     """
     return MENISCUS_SEEN_FRACTION * meniscus_rise(material)
+
+
+def wall_shift(thickness: float, sin_air, ior: float):
+    """How far (m) along a wall light crossing it is displaced, for a parallel plate of ``thickness``.
+
+    A ray meeting the wall at ``sin_air`` (sine of its angle to the wall's normal, in air)
+    crosses the glass at the refracted angle and leaves it this far along the wall from the
+    point opposite its entry: ``thickness * tan(asin(sin_air / ior))``. The estimator's level
+    hypotheses move a contact point by it to where the camera sees it.
+
+    Examples
+    --------
+    >>> round(float(wall_shift(0.002, np.sin(np.radians(45)), 1.5)) * 1e3, 3)   # mm, glass at 45 degrees
+    1.069
+    """
+    sin_g = np.asarray(sin_air, dtype=np.float64) / ior
+    return thickness * sin_g / np.sqrt(np.maximum(1.0 - sin_g * sin_g, NORM_EPS))
+
+
+def refract(directions, normals, eta: float):
+    """Snell refraction of unit ``directions`` at unit ``normals`` facing the incoming ray.
+
+    ``eta`` is n_from / n_to. Rows with total internal reflection are NaN.
+
+    Examples
+    --------
+    >>> refract(np.array([[0.0, 0.0, -1.0]]), np.array([[0.0, 0.0, 1.0]]), 1 / 1.5)
+    array([[ 0.,  0., -1.]])
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    cosi = -np.einsum("ij,ij->i", n, d)
+    k = 1.0 - eta * eta * (1.0 - cosi * cosi)
+    with np.errstate(invalid="ignore"):
+        t = eta * d + (eta * cosi - np.sqrt(k))[:, None] * n
+    t[k < 0] = np.nan
+    return t

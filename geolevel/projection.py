@@ -1,4 +1,4 @@
-"""Posed containers in the image: projected contact lines, their front half, silhouettes.
+"""Posed containers in the image: projected contact lines, their front half, silhouettes, rays through the wall.
 
 The contact line that DTLD annotates and scores is the front half of the liquid surface's
 boundary, the one nearer the camera, ordered left to right. `front_half` splits a projected
@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .container import Container
+from .container import TOP, Container
+from .physics import refract
 from .transforms import apply, as_rigid
 from .validate import as_direction, as_points
 
@@ -137,3 +138,51 @@ def silhouette_polygon(camera: Camera, camera_from_container, container: Contain
         return np.zeros((0, 2))
     hull = cv2.convexHull(xy.astype(np.float32)).reshape(-1, 2)
     return hull.astype(np.float64)
+
+
+def through_wall(camera: Camera, container_from_camera, container: Container, xy_in_image, wall_ior: float) -> np.ndarray:
+    """Where the rays of pixels ``xy_in_image``, refracted by the side wall, meet the inner wall, ``(N, 3)``.
+
+    Each ray meets the outer surface, bends by Snell's law into the wall (index ``wall_ior``)
+    and goes on to the cavity; the point where it enters the cavity is returned (m, container
+    frame). A ray that enters through the opening crosses no glass and goes on straight to
+    where it meets the cavity's wall or bottom from inside. NaN
+    where a ray misses the container or its refracted ray misses the cavity.
+
+    Parameters
+    ----------
+    container_from_camera : (4, 4) array
+        Checked rigid transform (the inverse of the pose), not validated here.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> from geolevel.transforms import invert, look_at
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> T = invert(look_at([0, -0.3, 0.3], [0, 0, 0.05]))
+    >>> xy = cam.project((T @ [0, -0.035, 0.04, 1])[None, :3])   # the outer wall's front point at 40 mm
+    >>> p = through_wall(cam, invert(T), c, xy, 1.5)[0]
+    >>> round(float(p[2]) * 1e3, 2), round(float(np.hypot(p[0], p[1])) * 1e3, 2)   # 1.06 mm lower, on the inner wall
+    (38.94, 33.0)
+    """
+    d = camera.rays(xy_in_image) @ container_from_camera[:3, :3].T
+    o = np.broadcast_to(container_from_camera[:3, 3], d.shape).copy()
+    outer = container.intersect_outer(o, d)
+    out = np.full_like(d, np.nan)
+    ok = outer.hit & (outer.t_near > 0)
+    if not np.any(ok):
+        return out
+    idx = np.flatnonzero(ok)
+    td = d[idx].copy()
+    glass = outer.parts[idx] != TOP  # the open top (TOP of an open container) is air
+    # The outward normal faces the incoming ray.
+    td[glass] = refract(d[idx][glass], outer.normals[idx][glass], 1.0 / wall_ior)
+    good = np.all(np.isfinite(td), axis=1)
+    idx, td = idx[good], td[good]
+    start = outer.points[idx] + 1e-9 * td
+    inner = container.intersect_inner(start, td)
+    # Through the wall the ray enters the cavity; through the opening it starts inside and
+    # meets the wall (or the bottom) where it leaves: `RayHits.points` is the first ahead.
+    out[idx[inner.hit]] = inner.points[inner.hit]
+    return out

@@ -195,3 +195,69 @@ def draw_liquid(camera, container, camera_from_container, h, rng, tint=(60, -20,
     soft = cv2.GaussianBlur(np.maximum(body, surface), (0, 0), 0.7)[..., None]
     img = img + soft * np.asarray(tint, np.float32)
     return np.clip(img, 0, 255).astype(np.uint8)
+
+
+# ---- an independent tracer: camera ray -> outer wall -> Snell -> inner wall -------------------
+# By hand for distortion-free cameras, cylinders and boxes: what `geolevel.projection.through_wall`
+# and the ground truth's `seen_through_wall` are checked against.
+
+
+def pixel_rays(camera, xy):
+    """Unit directions (camera frame) of pixels of a distortion-free camera, by hand."""
+    K = camera.K
+    d = np.stack([(xy[:, 0] - K[0, 2]) / K[0, 0], (xy[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(xy))], axis=1)
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def hit_cylinder(o, d, radius, z0, z1, inside):
+    """First crossing of rays with a cylinder's side (x^2 + y^2 = r^2): points and outward normals."""
+    A = d[:, 0] ** 2 + d[:, 1] ** 2
+    B = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
+    C = o[:, 0] ** 2 + o[:, 1] ** 2 - radius**2
+    root = np.sqrt(B * B - 4 * A * C)
+    t = (-B + root) / (2 * A) if inside else (-B - root) / (2 * A)
+    p = o + t[:, None] * d
+    assert np.all(t > 0) and np.all((p[:, 2] > z0) & (p[:, 2] < z1))
+    return p, np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], axis=1) / radius
+
+
+def hit_box(o, d, lo, hi):
+    """Entry of rays into an axis-aligned box (slab method): points and the entered face's outward normal."""
+    t1, t2 = (lo - o) / d, (hi - o) / d
+    tmin = np.minimum(t1, t2)
+    axis = np.argmax(tmin, axis=1)
+    t = tmin[np.arange(len(o)), axis]
+    assert np.all(t > 0) and np.all(t < np.maximum(t1, t2).min(axis=1))
+    n = np.zeros_like(o)
+    n[np.arange(len(o)), axis] = -np.sign(d[np.arange(len(o)), axis])
+    return o + t[:, None] * d, n
+
+
+def snell_by_angles(d, n, n1, n2):
+    """Refract unit rays d at unit normals n (facing d) by the angles of Snell's law."""
+    cos_i = -np.einsum("ij,ij->i", d, n)
+    tangent = d + cos_i[:, None] * n
+    sin_i = np.linalg.norm(tangent, axis=1)
+    sin_t = n1 / n2 * sin_i
+    cos_t = np.sqrt(1 - sin_t**2)
+    return sin_t[:, None] * tangent / np.maximum(sin_i, 1e-300)[:, None] - cos_t[:, None] * n
+
+
+def trace_through_wall(camera, container, T, xy, ior):
+    """Where the rays of pixels xy meet the inner wall after refraction at the outer wall (index ``ior``)."""
+    from geolevel.container.solids import FrustumSolid
+    from geolevel.transforms import invert
+
+    Tinv = invert(T)
+    d = pixel_rays(camera, xy) @ Tinv[:3, :3].T
+    o = np.broadcast_to(Tinv[:3, 3], d.shape).copy()
+    oc, cav = container.outer, container.cavity
+    if isinstance(oc, FrustumSolid):
+        p, n = hit_cylinder(o, d, oc.r0, oc.z0, oc.z1, inside=False)
+        t = snell_by_angles(d, n, 1.0, ior)
+        q, _ = hit_cylinder(p, t, cav.r0, cav.z0, cav.z1, inside=False)
+    else:
+        p, n = hit_box(o, d, np.array([-oc.half_x, -oc.half_y, oc.z0]), np.array([oc.half_x, oc.half_y, oc.z1]))
+        t = snell_by_angles(d, n, 1.0, ior)
+        q, _ = hit_box(p, t, np.array([-cav.half_x, -cav.half_y, cav.z0]), np.array([cav.half_x, cav.half_y, cav.z1]))
+    return q

@@ -25,9 +25,11 @@ from ..camera import Camera
 from ..container import Container
 from ..errors import DTypeError, InputError
 from ..fitting import CubicBezierModel, parabolic_peaks, ransac
+from ..physics import wall_ior
+from ..projection import through_wall
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_direction, as_image, as_options, as_points
+from ..validate import as_bool, as_direction, as_image, as_options, as_points
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
@@ -419,12 +421,12 @@ def _bezier(camera, T, container, ev, line, up_in, hmax, opt):
         return None, None, None
     curve = model.points(50)
     agree = float(np.sqrt(np.mean(model.reach_residuals(line) ** 2)))
-    h_bez = _line_level(camera, invert(T), container, curve, up_in, hmax, seen_offset(container, opt))
+    h_bez = _line_level(camera, invert(T), container, curve, up_in, hmax, seen_offset(container, opt), opt.refraction)
     return model.control_points.copy(), h_bez, agree
 
 
 def level_from_line(camera: Camera, camera_from_container, container: Container, xy_in_image, up_in_camera=None,
-                    meniscus: float = 0.0) -> float | None:
+                    meniscus: float = 0.0, refraction: bool = True) -> float | None:
     """Liquid height (m) from a contact line in the image and a pose: the DTLD paper's method.
 
     Each line point's viewing ray is intersected with the inner wall (where it enters the
@@ -432,35 +434,48 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     when the line is the meniscus top. None when fewer than 4 rays meet the wall. Works for any
     system's line (TCLD's Bezier, a mask's top boundary), so all are measured alike.
 
+    With ``refraction`` (the default) the line is taken as seen through the front wall: each
+    ray is bent by Snell's law where it enters the wall (`geolevel.projection.through_wall`),
+    as the light it sees came. A straight ray through a 1.3 mm glass wall seen 60 degrees from
+    above meets the inner wall 1.3 mm below where the light came from. ``False`` intersects
+    straight rays, as DTLD's released code does.
+
     Examples
     --------
     >>> from geolevel.container import cylinder
+    >>> from geolevel.estimate.hypotheses import project_curves
+    >>> from geolevel.estimate.options import EstimatorOptions
     >>> from geolevel.transforms import invert, look_at
     >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
     >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
-    >>> T = invert(look_at([0, -0.4, 0.2], [0, 0, 0.05]))
-    >>> P = c.contact_curve(0.04, n=64).points_in_container
-    >>> xy = cam.project(P @ T[:3, :3].T + T[:3, 3])
-    >>> front = np.argsort(P @ T[2, :3])[:20]  # the points nearest the camera
-    >>> round(level_from_line(cam, T, c, xy[front]) * 1e3, 3)
-    40.0
+    >>> T = invert(look_at([0, -0.3, 0.3], [0, 0, 0.05]))   # 40 degrees from above
+    >>> seen = project_curves(cam, T, c, [0.04], [0, 0, 1], EstimatorOptions(meniscus=False))
+    >>> front = seen.xy[0][seen.front[0]]   # the front half as seen (its wall modelled as a flat plate)
+    >>> round(level_from_line(cam, T, c, front) * 1e3, 2), round(level_from_line(cam, T, c, front, refraction=False) * 1e3, 2)
+    (39.96, 38.28)
     """
     T = as_rigid("camera_from_container", camera_from_container)
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     up_in = T[:3, :3].T @ up_c
-    return _line_level(camera, invert(T), container, xy, up_in, container.max_height(up_in), meniscus)
+    return _line_level(camera, invert(T), container, xy, up_in, container.max_height(up_in), meniscus,
+                       as_bool("refraction", refraction))
 
 
-def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus):
+def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus, refraction=True):
     """`level_from_line` on checked inputs: ``Tinv`` container_from_camera, ``hmax`` the brim height."""
-    rays = camera.rays(xy) @ Tinv[:3, :3].T
-    o = np.broadcast_to(Tinv[:3, 3], rays.shape).copy()
-    hits = container.intersect_inner(o, rays)
-    good = hits.hit & (hits.t_near > 0)
-    if good.sum() < 4:
+    if refraction and container.wall_thickness != 0:
+        P = through_wall(camera, Tinv, container, xy, wall_ior(container.material))
+        P = P[np.all(np.isfinite(P), axis=1)]
+    else:
+        rays = camera.rays(xy) @ Tinv[:3, :3].T
+        o = np.broadcast_to(Tinv[:3, 3], rays.shape).copy()
+        hits = container.intersect_inner(o, rays)
+        good = hits.hit & (hits.t_near > 0)
+        P = o[good] + hits.t_near[good, None] * rays[good]
+    if len(P) < 4:
         return None
-    hs = container.heights_of(o[good] + hits.t_near[good, None] * rays[good], up_in) - meniscus
+    hs = container.heights_of(P, up_in) - meniscus
     return float(np.clip(np.mean(hs), 0.0, hmax))
 
 

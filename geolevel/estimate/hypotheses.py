@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import project_points
-from ..physics import meniscus_seen, wall_ior
+from ..physics import meniscus_seen, wall_ior, wall_shift
 from ..tolerances import NORM_EPS
 from ..validate import as_direction, as_options
 from .evidence import Evidence, oriented_response, sample
@@ -74,9 +74,7 @@ def project_curves(camera, camera_from_container, container, heights, up_in_cont
         # into air: the camera sees it at the outer-wall exit point, shifted along the wall.
         tang = [v[i] - cos_a * nrm_wall[i] for i in range(3)]
         sin_a = np.sqrt(tang[0] * tang[0] + tang[1] * tang[1] + tang[2] * tang[2])
-        sin_g = sin_a / wall_ior(container.material)
-        tan_g = sin_g / np.sqrt(np.maximum(1 - sin_g * sin_g, NORM_EPS))
-        shift, sin_safe = w * tan_g, np.maximum(sin_a, NORM_EPS)
+        shift, sin_safe = wall_shift(w, sin_a, wall_ior(container.material)), np.maximum(sin_a, NORM_EPS)
         seen = np.empty_like(P)
         for i in range(3):  # P + w N + shift * unit tangent, on the front half
             seen[..., i] = np.where(front, p[i] + w * nrm_wall[i] + shift * (tang[i] / sin_safe), p[i])

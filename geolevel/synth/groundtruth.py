@@ -33,7 +33,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..container import Container
-from ..projection import front_half
+from ..projection import front_half, through_wall
 from ..tolerances import NORM_EPS
 from ..transforms import as_rigid, invert
 
@@ -43,48 +43,6 @@ _GN_TOL_PX = 1e-6
 _GN_ITERS = 20
 #: A refracted-ray solution is accepted when its ray meets the wall within this distance (m).
 _HIT_TOL_M = 1e-7
-
-
-def refract(directions, normals, eta: float):
-    """Snell refraction of unit ``directions`` at unit ``normals`` facing the incoming ray.
-
-    ``eta`` is n_from / n_to. Rows with total internal reflection are NaN.
-
-    Examples
-    --------
-    >>> refract(np.array([[0.0, 0.0, -1.0]]), np.array([[0.0, 0.0, 1.0]]), 1 / 1.5)
-    array([[ 0.,  0., -1.]])
-    """
-    d = np.asarray(directions, dtype=np.float64)
-    n = np.asarray(normals, dtype=np.float64)
-    cosi = -np.einsum("ij,ij->i", n, d)
-    k = 1.0 - eta * eta * (1.0 - cosi * cosi)
-    with np.errstate(invalid="ignore"):
-        t = eta * d + (eta * cosi - np.sqrt(k))[:, None] * n
-    t[k < 0] = np.nan
-    return t
-
-
-def _through_wall(camera, container_from_camera, container, xy, wall_ior):
-    """Where the rays of pixels ``xy``, refracted at the outer wall, meet the inner wall."""
-    d_cam = camera.rays(xy)
-    R, t = container_from_camera[:3, :3], container_from_camera[:3, 3]
-    d = d_cam @ R.T
-    o = np.broadcast_to(t, d.shape).copy()
-    outer = container.intersect_outer(o, d)
-    out = np.full_like(d, np.nan)
-    ok = outer.hit & (outer.t_near > 0)
-    if not np.any(ok):
-        return out
-    n_in = outer.normals[ok]  # outward normal: faces the incoming ray
-    td = refract(d[ok], n_in, 1.0 / wall_ior)
-    good = np.all(np.isfinite(td), axis=1)
-    idx = np.nonzero(ok)[0][good]
-    start = outer.points[idx] + 1e-9 * td[good]
-    inner = container.intersect_inner(start, td[good])
-    hit = inner.hit & (inner.t_near > 0)
-    out[idx[hit]] = inner.points[hit]
-    return out
 
 
 def seen_through_wall(camera: Camera, camera_from_container, container: Container, points_in_container, *, wall_ior: float):
@@ -110,9 +68,9 @@ def seen_through_wall(camera: Camera, camera_from_container, container: Containe
         if not np.any(active):
             break
         qa = q[active]
-        f0 = _through_wall(camera, Tinv, container, qa, wall_ior) - X[active]
-        fx = _through_wall(camera, Tinv, container, qa + [_FD_STEP_PX, 0.0], wall_ior) - X[active]
-        fy = _through_wall(camera, Tinv, container, qa + [0.0, _FD_STEP_PX], wall_ior) - X[active]
+        f0 = through_wall(camera, Tinv, container, qa, wall_ior) - X[active]
+        fx = through_wall(camera, Tinv, container, qa + [_FD_STEP_PX, 0.0], wall_ior) - X[active]
+        fy = through_wall(camera, Tinv, container, qa + [0.0, _FD_STEP_PX], wall_ior) - X[active]
         J = np.stack([(fx - f0) / _FD_STEP_PX, (fy - f0) / _FD_STEP_PX], axis=2)  # (n, 3, 2)
         JtJ = np.einsum("nki,nkj->nij", J, J)
         Jtr = np.einsum("nki,nk->ni", J, f0)
@@ -133,7 +91,7 @@ def seen_through_wall(camera: Camera, camera_from_container, container: Containe
     final = np.full(len(X), np.inf)
     fin = np.all(np.isfinite(q), axis=1)
     if np.any(fin):
-        final[fin] = np.linalg.norm(_through_wall(camera, Tinv, container, q[fin], wall_ior) - X[fin], axis=1)
+        final[fin] = np.linalg.norm(through_wall(camera, Tinv, container, q[fin], wall_ior) - X[fin], axis=1)
     q[~(final < _HIT_TOL_M)] = np.nan
     return q
 

@@ -313,3 +313,42 @@ def test_an_up_that_spills_everything_says_how_far_it_is_from_the_axis():
     img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
     est = estimate_level(img, CAM, c, T, up_in_camera=-T[:3, 2])
     assert est.status == "no_edge" and "up is 180 degrees from its axis" in est.reason and "up_in_camera" in est.reason
+
+
+# ---- level_from_line: the DTLD method, with the wall's refraction ---------------------------
+
+
+@pytest.mark.parametrize("elev", [0.0, 20.0, 40.0, 60.0])
+@pytest.mark.parametrize("h", [0.015, 0.05])
+def test_level_from_line_reads_the_seen_line_at_its_height(elev, h):
+    from geolevel.estimate import level_from_line
+    from geolevel.synth.groundtruth import seen_contact_line
+
+    c = _beaker("glass")
+    T = _pose(elev, target_z=0.003 + h)
+    seen, pinhole = seen_contact_line(CAM, T, c, c.contact_curve(h, n=128), wall_ior=1.5)
+    # The line as the camera sees it (Snell at the outer wall, solved exactly) reads its height.
+    assert level_from_line(CAM, T, c, seen) == pytest.approx(h, abs=2e-6)
+    # Straight rays through the seen line meet the inner wall low, by what the glass bends:
+    # nothing when level with it; from above, at least the 2 (tan a - tan g) mm of the line's
+    # middle point, more at its sides, where the wall is met obliquely (4.8 mm at 60 degrees).
+    straight = level_from_line(CAM, T, c, seen, refraction=False)
+    a = np.radians(elev)
+    drop = 0.002 * (np.tan(a) - np.tan(np.arcsin(np.sin(a) / 1.5)))
+    if elev == 0:
+        assert straight == pytest.approx(h, abs=1e-9)
+    else:
+        assert drop < h - straight < 3 * drop
+    # A meniscus lift is subtracted as given.
+    assert level_from_line(CAM, T, c, seen, meniscus=0.001) == pytest.approx(h - 0.001, abs=2e-6)
+    assert len(pinhole) >= len(seen)
+
+
+def test_level_from_line_bad_refraction_flag_and_too_few_points():
+    from geolevel.estimate import level_from_line
+
+    c, T = _beaker("glass"), _pose(30.0)
+    line = np.array([[300.0, 300.0], [320.0, 301.0], [340.0, 300.0], [360.0, 299.0]])
+    with pytest.raises(DTypeError, match="`refraction`"):
+        level_from_line(CAM, T, c, line, refraction="yes")
+    assert level_from_line(CAM, T, c, np.array([[5.0, 5.0]] * 6)) is None  # rays that miss the container

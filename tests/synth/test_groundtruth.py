@@ -1,8 +1,9 @@
-"""The analytic ground truth: Snell refraction, contact lines seen through the wall, DTLD labels,
+"""The analytic ground truth: contact lines seen through the wall, DTLD labels,
 depth by ray casting and the liquid-surface mask, each against an independent computation."""
 
 import numpy as np
 import pytest
+from conftest import trace_through_wall
 
 from geolevel import Camera
 from geolevel.container import SIDE, box, cylinder
@@ -13,7 +14,6 @@ from geolevel.synth.groundtruth import (
     dtld_label,
     liquid_surface_mask,
     raycast,
-    refract,
     seen_contact_line,
     seen_through_wall,
 )
@@ -48,116 +48,6 @@ def front_contact_points(container, T, height=LEVEL, n=256):
     return X, fh.xy[side]
 
 
-# ---- an independent tracer: camera ray -> outer wall -> Snell -> inner wall -------------------
-
-
-def pixel_rays(xy):
-    """Unit directions (camera frame) of pixels of the distortion-free CAM, by hand."""
-    K = CAM.K
-    d = np.stack([(xy[:, 0] - K[0, 2]) / K[0, 0], (xy[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(xy))], axis=1)
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
-def hit_cylinder(o, d, radius, z0, z1, inside):
-    """First crossing of rays with a cylinder's side (x^2 + y^2 = r^2): points and outward normals."""
-    A = d[:, 0] ** 2 + d[:, 1] ** 2
-    B = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
-    C = o[:, 0] ** 2 + o[:, 1] ** 2 - radius**2
-    root = np.sqrt(B * B - 4 * A * C)
-    t = (-B + root) / (2 * A) if inside else (-B - root) / (2 * A)
-    p = o + t[:, None] * d
-    assert np.all(t > 0) and np.all((p[:, 2] > z0) & (p[:, 2] < z1))
-    return p, np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], axis=1) / radius
-
-
-def hit_box(o, d, lo, hi):
-    """Entry of rays into an axis-aligned box (slab method): points and the entered face's outward normal."""
-    t1, t2 = (lo - o) / d, (hi - o) / d
-    tmin = np.minimum(t1, t2)
-    axis = np.argmax(tmin, axis=1)
-    t = tmin[np.arange(len(o)), axis]
-    assert np.all(t > 0) and np.all(t < np.maximum(t1, t2).min(axis=1))
-    n = np.zeros_like(o)
-    n[np.arange(len(o)), axis] = -np.sign(d[np.arange(len(o)), axis])
-    return o + t[:, None] * d, n
-
-
-def snell_by_angles(d, n, n1, n2):
-    """Refract unit rays d at unit normals n (facing d) by the angles of Snell's law."""
-    cos_i = -np.einsum("ij,ij->i", d, n)
-    tangent = d + cos_i[:, None] * n
-    sin_i = np.linalg.norm(tangent, axis=1)
-    sin_t = n1 / n2 * sin_i
-    cos_t = np.sqrt(1 - sin_t**2)
-    return sin_t[:, None] * tangent / np.maximum(sin_i, 1e-300)[:, None] - cos_t[:, None] * n
-
-
-def trace_through_wall(container, T, xy):
-    """Where the rays of pixels xy meet the inner wall after refraction at the outer wall."""
-    Tinv = invert(T)
-    d = pixel_rays(xy) @ Tinv[:3, :3].T
-    o = np.broadcast_to(Tinv[:3, 3], d.shape).copy()
-    oc, cav = container.outer, container.cavity
-    if isinstance(oc, FrustumSolid):
-        p, n = hit_cylinder(o, d, oc.r0, oc.z0, oc.z1, inside=False)
-        t = snell_by_angles(d, n, 1.0, GLASS)
-        q, _ = hit_cylinder(p, t, cav.r0, cav.z0, cav.z1, inside=False)
-    else:
-        p, n = hit_box(o, d, np.array([-oc.half_x, -oc.half_y, oc.z0]), np.array([oc.half_x, oc.half_y, oc.z1]))
-        t = snell_by_angles(d, n, 1.0, GLASS)
-        q, _ = hit_box(p, t, np.array([-cav.half_x, -cav.half_y, cav.z0]), np.array([cav.half_x, cav.half_y, cav.z1]))
-    return q
-
-
-# ---- refract ---------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("eta", [1 / 1.5, 1 / 1.333, 1.333 / 1.5])
-def test_refract_obeys_snell_angles(eta):
-    theta_i = np.radians(np.linspace(0.0, 89.0, 30))
-    d = np.stack([np.sin(theta_i), np.zeros_like(theta_i), -np.cos(theta_i)], axis=1)
-    n = np.tile([0.0, 0.0, 1.0], (len(d), 1))
-    t = refract(d, n, eta)
-    np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0, atol=1e-12)
-    theta_t = np.arccos(np.clip(-t[:, 2], -1, 1))  # angle from the normal on the far side
-    np.testing.assert_allclose(np.sin(theta_t), eta * np.sin(theta_i), atol=1e-12)
-    assert np.all(t[:, 2] < 0) and np.all(t[:, 0] >= 0)  # goes through, on the far side of the normal
-    np.testing.assert_allclose(t[:, 1], 0.0, atol=1e-15)  # stays in the plane of incidence
-
-
-def test_refract_random_directions_match_snell_by_hand(rng):
-    n = rng.normal(size=(200, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    d = rng.normal(size=(200, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    d = np.where((np.einsum("ij,ij->i", d, n) > 0)[:, None], -d, d)  # normals face the rays
-    t = refract(d, n, 1 / GLASS)
-    np.testing.assert_allclose(t, snell_by_angles(d, n, 1.0, GLASS), atol=1e-12)
-    # Coplanar with the incoming ray and the normal.
-    np.testing.assert_allclose(np.einsum("ij,ij->i", np.cross(d, n), t), 0.0, atol=1e-12)
-
-
-def test_refract_total_internal_reflection_is_nan():
-    critical = np.degrees(np.arcsin(1 / GLASS))  # glass -> air
-    theta_i = np.radians([10.0, 30.0, critical - 0.5, critical + 0.5, 60.0, 85.0])
-    d = np.stack([np.sin(theta_i), np.zeros_like(theta_i), -np.cos(theta_i)], axis=1)
-    t = refract(d, np.tile([0.0, 0.0, 1.0], (6, 1)), GLASS)
-    assert np.all(np.isfinite(t[:3])) and np.all(np.isnan(t[3:]))
-    np.testing.assert_allclose(np.sin(np.arccos(-t[:3, 2])), GLASS * np.sin(theta_i[:3]), atol=1e-12)
-
-
-def test_refract_shapes_and_does_not_modify_inputs():
-    d = np.array([[0.6, 0.0, -0.8]])
-    n = np.array([[0.0, 0.0, 1.0]])
-    d0, n0 = d.copy(), n.copy()
-    assert refract(d, n, 1 / GLASS).shape == (1, 3)
-    assert refract(np.zeros((0, 3)), np.zeros((0, 3)), 1 / GLASS).shape == (0, 3)
-    assert refract(np.tile(d, (5, 1)), np.tile(n, (5, 1)), 1 / GLASS).shape == (5, 3)
-    np.testing.assert_array_equal(d, d0)
-    np.testing.assert_array_equal(n, n0)
-    np.testing.assert_allclose(refract(d, n, 1.0), d, atol=1e-15)  # no index change: straight on
-
-
 # ---- seen_through_wall against the brute-force tracer ------------------------------------------
 
 
@@ -171,7 +61,7 @@ def test_seen_through_wall_rays_land_on_the_contact_points(container, yaw, eleva
     ok = np.all(np.isfinite(seen), axis=1)
     # Points near the silhouette, seen at grazing incidence, may stay unsolved (NaN); most are solved.
     assert ok.mean() > 0.8
-    landed = trace_through_wall(container, T, seen[ok])
+    landed = trace_through_wall(CAM, container, T, seen[ok], GLASS)
     err = np.linalg.norm(landed - X[ok], axis=1)
     assert err.max() < LANDING_TOL_M
     # Refraction moves the image by a pixel or so, never by much more.

@@ -1,0 +1,63 @@
+"""Rays of pixels through a container's wall (`through_wall`), against the hand-written tracer."""
+
+import numpy as np
+import pytest
+from conftest import trace_through_wall
+
+from geolevel import Camera
+from geolevel.container import box, cylinder
+from geolevel.projection import through_wall
+from geolevel.transforms import invert, look_at
+
+CAM = Camera.from_intrinsics(550.0, 550.0, 319.5, 239.5, 640, 480)
+BEAKER = cylinder("beaker", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+FLASK = box("flask", width=0.06, depth=0.03, height=0.09, wall=0.002, bottom=0.002, closed=True)
+
+
+def _front_wall_pixels(container, T, n=40):
+    """Pixels of outer-wall points on the front face (y < 0), 20 to 70 mm up, across 60 % of its width."""
+    z = np.linspace(0.02, 0.07, n)
+    if container.spec["kind"] == "cylinder":
+        x = np.linspace(-0.6, 0.6, n) * container.outer.r0
+        y = -np.sqrt(container.outer.r0**2 - x**2)
+    else:
+        x = np.linspace(-0.6, 0.6, n) * container.outer.half_x
+        y = np.full(n, -container.outer.half_y)
+    X = np.stack([x, y, z], axis=1)
+    return CAM.project(X @ T[:3, :3].T + T[:3, 3])
+
+
+@pytest.mark.parametrize("container", [BEAKER, FLASK], ids=["cylinder", "closed box"])
+@pytest.mark.parametrize("elevation", [0.0, 30.0, 60.0])
+def test_through_wall_matches_the_hand_tracer(container, elevation):
+    e = np.radians(elevation)
+    T = invert(look_at([0.0, -0.3 * np.cos(e), 0.045 + 0.3 * np.sin(e)], [0.0, 0.0, 0.045]))
+    xy = _front_wall_pixels(container, T)
+    got = through_wall(CAM, invert(T), container, xy, 1.5)
+    want = trace_through_wall(CAM, container, T, xy, 1.5)
+    np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_through_wall_lands_lower_from_above_and_straight_head_on():
+    T = invert(look_at([0.0, -0.3, 0.045], [0.0, 0.0, 0.045]))  # level with the point: no bend
+    xy = CAM.project((T @ [0.0, -0.035, 0.045, 1.0])[None, :3])
+    np.testing.assert_allclose(through_wall(CAM, invert(T), BEAKER, xy, 1.5)[0], [0.0, -0.033, 0.045], atol=1e-9)
+    T = invert(look_at([0.0, -0.335, 0.345], [0.0, -0.035, 0.045]))  # 45 degrees down onto the point
+    xy = CAM.project((T @ [0.0, -0.035, 0.045, 1.0])[None, :3])
+    straight = 0.045 - 0.002  # tan 45 = 1: a straight ray would drop the wall's thickness
+    p = through_wall(CAM, invert(T), BEAKER, xy, 1.5)[0]
+    assert straight < p[2] < 0.045 and np.isclose(np.hypot(p[0], p[1]), 0.033)
+    assert np.isclose(0.045 - p[2], 0.002 * np.tan(np.arcsin(np.sin(np.radians(45)) / 1.5)), atol=1e-9)
+
+
+def test_through_wall_the_opening_is_air_and_misses_are_nan():
+    T = invert(look_at([0.0, -0.05, 0.4], [0.0, 0.0, 0.0]))  # looking into the beaker from above
+    inside = CAM.project((T @ [0.0, 0.02, 0.05, 1.0])[None, :3])  # through the opening to the back wall
+    p = through_wall(CAM, invert(T), BEAKER, inside, 1.5)[0]
+    d = (invert(T) @ [*CAM.rays(inside)[0], 0.0])[:3]
+    origin = invert(T)[:3, 3]
+    # Straight on: the point lies on the pixel's own ray.
+    np.testing.assert_allclose(np.cross(p - origin, d), 0.0, atol=1e-12)
+    away = np.array([[5.0, 5.0]])
+    assert np.all(np.isnan(through_wall(CAM, invert(T), BEAKER, away, 1.5)))
+    assert through_wall(CAM, invert(T), BEAKER, np.zeros((0, 2)), 1.5).shape == (0, 3)
