@@ -12,6 +12,8 @@ from .board_plane import BoardPlaneFit, plane_from_board
 from .chain import pose_errors, poses_from_boxes
 from .initial import (
     PlanePose,
+    box_fit,
+    box_start,
     pixel_on_plane,
     plane_frame,
     plane_motion,
@@ -28,7 +30,7 @@ from .refine import EdgeEvidence, EdgeLevel, PoseRefinement, RefineOptions, edge
 __all__ = [
     "BoardPlaneFit", "plane_from_board", "pose_errors", "poses_from_boxes", "load_plane", "save_plane",
     "EdgeEvidence", "EdgeLevel", "Plane", "PlaneFit", "PlaneOptions", "PlanePose", "PoseRefinement", "RefineOptions",
-    "edge_evidence", "fit_plane_from_depth", "fit_plane_ransac", "model_depths", "pixel_on_plane", "plane_frame",
+    "box_fit", "box_start", "edge_evidence", "fit_plane_from_depth", "fit_plane_ransac", "model_depths", "pixel_on_plane", "plane_frame",
     "plane_motion", "pose_from_box", "pose_from_position", "pose_on_plane", "refine_pose", "refine_poses",
     "rest_rotation", "rest_transform",
 ]

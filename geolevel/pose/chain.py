@@ -56,7 +56,7 @@ import numpy as np
 from ..errors import InputError
 from ..transforms import as_rigid, rotation_about
 from ..validate import as_options
-from .initial import pose_from_box
+from .initial import box_start, pose_from_box
 from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, outline_in_front, refine_pose, refine_poses, search_evidence
 
 #: Status of a container that fits clearly better tilted but whose tilt is not fitted (see the module docstring).
@@ -103,10 +103,9 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     # of `YAW_STARTS`, the position walked for that yaw's outline; the best supported fit wins.
     starts = {}
     for k, (c, box, rest) in enumerate(zip(containers, boxes, rests)):
-        first = pose_from_box(box, camera, plane, c, rest=rest)
+        first, why = box_start(box, camera, plane, c, rest=rest)
         if first is None:
-            out[k] = PoseRefinement("no_start", f"the foot of box {np.round(box, 1).tolist()} is not on the table "
-                                                "(above the horizon)")
+            out[k] = PoseRefinement("no_start", f"box {np.round(box, 1).tolist()} gives no pose: {why}")
             continue
         if _round_upright(c, first):
             starts[k] = [first] * len(turns)

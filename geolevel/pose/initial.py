@@ -52,6 +52,12 @@ RESTS = ("standing", "lying")
 #: Fixed-point steps that move a box-initialised pose until its outline's bottom meets the box's.
 _BOX_STEPS = 4
 
+#: A box-initialised pose whose outline is more than this many times taller or shorter than the
+#: box does not fit it: the box is of another object or the table is not where the plane says
+#: (a box whose foot lies just below the horizon would put the container hundreds of metres away).
+#: Loose, or cut by an occluder, a detection box is rarely off by half.
+BOX_SIZE_RATIO = 3.0
+
 
 def _check_plane(plane) -> Plane:
     if not isinstance(plane, Plane):
@@ -310,7 +316,9 @@ def pose_from_box(box_xywh, camera: Camera, plane: Plane, container: Container, 
 
     The box's bottom centre is back-projected onto the plane; the pose is then moved on the
     plane (a few fixed-point steps) until the bottom centre of its projected outline's
-    bounding box meets the box's. None when the bottom centre is above the horizon.
+    bounding box meets the box's. None when the bottom centre is above the horizon, or when
+    the container standing there does not fit the box (`box_fit`: a box of another object, a
+    plane that is not the table, a foot just below the horizon hundreds of metres away).
 
     Parameters
     ----------
@@ -337,6 +345,20 @@ def pose_from_box(box_xywh, camera: Camera, plane: Plane, container: Container, 
     >>> bool(np.hypot(p.x - gt.x, p.y - gt.y) < 1e-3)
     True
     """
+    return box_start(box_xywh, camera, plane, container, rest, yaw)[0]
+
+
+def box_start(box_xywh, camera: Camera, plane: Plane, container: Container, rest="standing", yaw: float = 0.0):
+    """`pose_from_box` with its reason: ``(PlanePose, "")`` or ``(None, why there is no pose)``.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> wall = Plane([0.0, -1.0, 0.0], 0.3)   # a "table" seen edge-on at eye height: all above it is sky
+    >>> box_start([300, 10, 40, 50], cam, wall, cylinder("c", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003))
+    (None, 'its foot is above the horizon, not on the table')
+    """
     from ..projection import silhouette_polygon
 
     b = as_matrix("box_xywh", box_xywh, (4,))
@@ -345,7 +367,7 @@ def pose_from_box(box_xywh, camera: Camera, plane: Plane, container: Container, 
     target = np.array([b[0] + 0.5 * b[2], b[1] + b[3]])
     foot = pixel_on_plane(camera, plane, target)
     if foot is None:
-        return None
+        return None, "its foot is above the horizon, not on the table"
     C = plane_frame(plane)
     to_plane = np.linalg.inv(C)
     xy = (to_plane[:3, :3] @ foot + to_plane[:3, 3])[:2]
@@ -354,10 +376,37 @@ def pose_from_box(box_xywh, camera: Camera, plane: Plane, container: Container, 
     for _ in range(_BOX_STEPS):
         hull = silhouette_polygon(camera, pose.camera_from_container, container, segments=32)
         if len(hull) < 3:
-            return pose
+            break
         here = pixel_on_plane(camera, plane, np.array([0.5 * (hull[:, 0].min() + hull[:, 0].max()), hull[:, 1].max()]))
         if here is None:
-            return pose
+            break
         d = to_plane[:3, :3] @ (foot - here)
         pose = pose.with_params(pose.x + d[0], pose.y + d[1], pose.yaw)
-    return pose
+    why = box_fit(b, camera, pose, container)
+    return (None, why) if why else (pose, "")
+
+
+def box_fit(box_xywh, camera: Camera, pose: PlanePose, container: Container) -> str | None:
+    """Why a pose does not fit a detection box (its outline `BOX_SIZE_RATIO` times too tall or short, or not seen), or None.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> table = Plane([0.0, -np.cos(0.4), -np.sin(0.4)], 0.25)
+    >>> c = cylinder("c", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    >>> p = pose_from_position([0.02, 0.6], table, c)
+    >>> box_fit([300, 200, 60, 100], cam, p, c) is None, box_fit([300, 200, 60, 900], cam, p, c)
+    (True, 'the container there would look 0.11 times as tall as the box (outline 99 px, box 900 px)')
+    """
+    from ..projection import silhouette_polygon
+
+    b = as_matrix("box_xywh", box_xywh, (4,))
+    hull = silhouette_polygon(camera, pose.camera_from_container, container, segments=32)
+    if len(hull) < 3:
+        return "the container there would not be seen"
+    tall = float(hull[:, 1].max() - hull[:, 1].min())
+    ratio = tall / float(b[3])
+    if not 1.0 / BOX_SIZE_RATIO <= ratio <= BOX_SIZE_RATIO:
+        return f"the container there would look {ratio:.2g} times as tall as the box (outline {tall:.0f} px, box {b[3]:.0f} px)"
+    return None

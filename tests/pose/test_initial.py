@@ -9,6 +9,8 @@ from geolevel.errors import DTypeError, InputError
 from geolevel.pose import (
     Plane,
     PlanePose,
+    box_fit,
+    box_start,
     pixel_on_plane,
     plane_frame,
     pose_from_box,
@@ -78,6 +80,24 @@ def test_pose_from_box_meets_the_box():
     # A box whose bottom is above the horizon has no foot on the table.
     level = Plane([0.0, -1.0, 0.0], 0.3)
     assert pose_from_box([300, 10, 40, 50], CAM, level, FLASK) is None
+
+
+def test_a_box_the_container_cannot_fit_gives_no_pose_and_says_why():
+    # A table seen nearly edge-on: a box whose foot is just below the horizon would put the
+    # beaker metres away, a dot of a few pixels in a 60 px box.
+    flat = Plane([0.0, -np.cos(0.15), -np.sin(0.15)], 0.3)
+    horizon = next(r for r in np.arange(0.0, 480.0, 0.25) if pixel_on_plane(CAM, flat, [319.5, r]) is not None)
+    pose, why = box_start([300, horizon + 2 - 60, 40, 60], CAM, flat, BEAKER)
+    assert pose is None and "times as tall as the box" in why
+    assert pose_from_box([300, horizon + 2 - 60, 40, 60], CAM, flat, BEAKER) is None
+    assert box_start([300, 10, 40, 50], CAM, Plane([0.0, -1.0, 0.0], 0.3), BEAKER) == (None, "its foot is above the horizon, not on the table")
+    # Where the beaker there is as tall as the box, the pose stands.
+    truth = pose_from_position([0.0, 0.5], TABLE, BEAKER)
+    hull = silhouette_polygon(CAM, truth.camera_from_container, BEAKER)
+    lo, hi = hull.min(axis=0), hull.max(axis=0)
+    assert box_fit([*lo, *(hi - lo)], CAM, truth, BEAKER) is None
+    assert box_fit([lo[0], lo[1], hi[0] - lo[0], 2 * (hi[1] - lo[1])], CAM, truth, BEAKER) is None  # a loose box
+    assert "0.25 times as tall" in box_fit([lo[0], lo[1], hi[0] - lo[0], 4 * (hi[1] - lo[1])], CAM, truth, BEAKER)
 
 
 def test_pixel_on_plane():
