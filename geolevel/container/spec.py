@@ -189,7 +189,8 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     Raises
     ------
     GeometryError
-        A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh;
+        A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh
+        (its bounds, or through its wall: the first such cavity vertex is named);
         faces that index no vertex.
     ShapeError, DTypeError, InputError
         Vertices not a finite ``(V, 3)`` array, faces not an ``(F, 3)`` integer array.
@@ -198,7 +199,7 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     extra = _extra(extra)
     import trimesh
 
-    solids = []
+    solids, normals = [], []
     for label, v, f in (("outer", outer_vertices, outer_faces), ("inner", inner_vertices, inner_faces)):
         v = as_points(f"{label}_vertices", v, 3)
         f = _faces(name, label, f, len(v), source)
@@ -208,15 +209,43 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
         if not m.is_winding_consistent or m.volume <= 0:
             raise GeometryError(f"{name!r}: the {label} mesh ({source}) is inside out or has inconsistent winding")
         solids.append(MeshSolid(m.vertices, m.faces))
+        normals.append(m.vertex_normals)
     outer, cavity = solids
     lo_o, hi_o = outer.vertices.min(axis=0), outer.vertices.max(axis=0)
     lo_c, hi_c = cavity.vertices.min(axis=0), cavity.vertices.max(axis=0)
     tol = 1e-6
     if np.any(lo_c < lo_o - tol) or np.any(hi_c > hi_o + tol):
         raise GeometryError(f"{name!r}: the inner mesh ({source}) extends outside the outer mesh's bounds")
+    poke = _outside_point(outer, cavity, normals[1])
+    if poke is not None:
+        raise GeometryError(f"{name!r}: the inner mesh ({source}) pokes through the outer mesh near "
+                            f"({poke[0] * MM_PER_M:.1f}, {poke[1] * MM_PER_M:.1f}, {poke[2] * MM_PER_M:.1f}) mm: "
+                            "the wall would have a hole there (is the cavity offset, or scaled too much?)")
     spec = dict(extra)
     spec.update({"kind": "mesh", "name": name})
     return Container(name, "mesh", outer, cavity, spec, _placement(name, extra, float(hi_o[2])))
+
+
+#: Cavity vertices tested against the outer mesh in `from_mesh` (evenly strided): one ray each.
+_POKE_SAMPLES = 400
+
+
+def _outside_point(outer: MeshSolid, cavity: MeshSolid, cavity_normals: np.ndarray):
+    """A cavity vertex (m) that lies outside the outer solid, or None.
+
+    Each tested vertex is moved a hair into the cavity (against its outward normal), off the
+    surfaces it may share with the outer mesh (the opening's rim); a ray from there must first
+    leave the outer solid. At most `_POKE_SAMPLES` vertices are tested.
+    """
+    v = cavity.vertices
+    idx = np.unique(np.linspace(0, len(v) - 1, min(len(v), _POKE_SAMPLES)).round().astype(np.int64))
+    size = float(np.max(outer.vertices.max(axis=0) - outer.vertices.min(axis=0)))
+    p = v[idx] - 1e-6 * size * cavity_normals[idx]
+    # An oblique direction: a ray along an axis would run along the faces of boxes and lathes.
+    d = np.broadcast_to(np.array([0.5773, 0.5774, 0.5774]) / np.linalg.norm([0.5773, 0.5774, 0.5774]), p.shape)
+    hits = outer.intersect(p, d)
+    inside = hits.hit & (hits.t_near <= 0) & (hits.t_far > 0)
+    return None if np.all(inside) else v[idx][int(np.argmin(inside))]
 
 
 def _faces(name, label, faces, n_vertices: int, source: str) -> np.ndarray:

@@ -291,6 +291,18 @@ def test_from_mesh_inside_out_and_outside_bounds():
         from_mesh("cup", vo, fo, vi * 1.2, fi)
 
 
+def test_from_mesh_cavity_through_the_wall_inside_the_bounds():
+    # A cylindrical cavity as wide as the cup's mouth fits its bounds but not its narrow foot.
+    vo, fo, _, _ = lathe_cup()
+    vi, fi = meshes.lathe([(0, 0.005), (0.037, 0.005), (0.037, 0.1), (0, 0.1)], 64)
+    with pytest.raises(GeometryError, match=r"pokes through the outer mesh near \(37.0, 0.0, 5.0\) mm"):
+        from_mesh("cup", vo, fo, vi, fi)
+    # The same cavity 1 mm inside the foot is a thick-walled cup, and the opening it shares with
+    # the outer mesh is no hole.
+    vi, fi = meshes.lathe([(0, 0.005), (0.029, 0.005), (0.029, 0.1), (0, 0.1)], 64)
+    assert from_mesh("cup", vo, fo, vi, fi).capacity() == pytest.approx(np.pi * 0.029**2 * 0.095, rel=0.01)
+
+
 def test_from_spec_mesh_files(tmp_path):
     vo, fo, vi, fi = lathe_cup()
     trimesh.Trimesh(vo * 1000, fo).export(tmp_path / "cup.ply")  # files are in mm
