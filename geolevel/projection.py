@@ -25,10 +25,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .container import TOP, Container
+from .container import Container
+from .errors import InputError
 from .physics import refract
-from .transforms import apply, as_rigid
-from .validate import as_direction, as_points
+from .tolerances import RAY_T_MIN_M
+from .transforms import apply, as_rigid, invert
+from .validate import as_direction, as_points, as_scalar
+
+#: A ray enters through the opening when it meets the cavity within this (m) of where it meets
+#: the outer solid: the open top is shared by both, anywhere else glass lies between them.
+OPENING_TOL_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -140,19 +146,26 @@ def silhouette_polygon(camera: Camera, camera_from_container, container: Contain
     return hull.astype(np.float64)
 
 
-def through_wall(camera: Camera, container_from_camera, container: Container, xy_in_image, wall_ior: float) -> np.ndarray:
-    """Where the rays of pixels ``xy_in_image``, refracted by the side wall, meet the inner wall, ``(N, 3)``.
+def through_wall(camera: Camera, camera_from_container, container: Container, xy_in_image, wall_ior: float) -> np.ndarray:
+    """Where the rays of pixels ``xy_in_image``, refracted by the wall, meet the inner wall: ``(N, 3)`` (m, container frame).
 
-    Each ray meets the outer surface, bends by Snell's law into the wall (index ``wall_ior``)
-    and goes on to the cavity; the point where it enters the cavity is returned (m, container
-    frame). A ray that enters through the opening crosses no glass and goes on straight to
-    where it meets the cavity's wall or bottom from inside. NaN
-    where a ray misses the container or its refracted ray misses the cavity.
+    Each ray meets the outer surface, bends by Snell's law into the glass (index ``wall_ior``)
+    and goes on to the cavity; the point where it enters the cavity is returned. Only the
+    opening is air: a ray that enters the outer solid where it enters the cavity (through the
+    opening, no glass between) goes on straight to where it meets the cavity's wall or bottom
+    from inside; a ray into the rim's glass or a closed container's top wall is bent like one
+    into a side wall. NaN where a ray misses the container or its refracted ray misses the cavity.
 
     Parameters
     ----------
-    container_from_camera : (4, 4) array
-        Checked rigid transform (the inverse of the pose), not validated here.
+    camera : Camera
+    camera_from_container : (4, 4) array
+        The container's pose.
+    container : Container
+    xy_in_image : (N, 2) array
+        Pixels.
+    wall_ior : float
+        Refractive index of the wall, >= 1 (`geolevel.physics.wall_ior`).
 
     Examples
     --------
@@ -162,27 +175,34 @@ def through_wall(camera: Camera, container_from_camera, container: Container, xy
     >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
     >>> T = invert(look_at([0, -0.3, 0.3], [0, 0, 0.05]))
     >>> xy = cam.project((T @ [0, -0.035, 0.04, 1])[None, :3])   # the outer wall's front point at 40 mm
-    >>> p = through_wall(cam, invert(T), c, xy, 1.5)[0]
+    >>> p = through_wall(cam, T, c, xy, 1.5)[0]
     >>> round(float(p[2]) * 1e3, 2), round(float(np.hypot(p[0], p[1])) * 1e3, 2)   # 1.06 mm lower, on the inner wall
     (38.94, 33.0)
     """
-    d = camera.rays(xy_in_image) @ container_from_camera[:3, :3].T
-    o = np.broadcast_to(container_from_camera[:3, 3], d.shape).copy()
+    T = as_rigid("camera_from_container", camera_from_container)
+    xy = as_points("xy_in_image", xy_in_image, 2)
+    if not as_scalar("wall_ior", wall_ior) >= 1.0:
+        raise InputError(f"`wall_ior` must be a refractive index >= 1, got {wall_ior!r}")
+    Tinv = invert(T)
+    d = camera.rays(xy) @ Tinv[:3, :3].T
+    o = np.broadcast_to(Tinv[:3, 3], d.shape).copy()
     outer = container.intersect_outer(o, d)
     out = np.full_like(d, np.nan)
     ok = outer.hit & (outer.t_near > 0)
     if not np.any(ok):
         return out
     idx = np.flatnonzero(ok)
+    # The opening: the straight ray enters the cavity where it enters the outer solid.
+    straight = container.intersect_inner(o[idx], d[idx])
+    glass = ~(straight.hit & (np.abs(straight.t_near - outer.t_near[idx]) <= OPENING_TOL_M))
     td = d[idx].copy()
-    glass = outer.parts[idx] != TOP  # the open top (TOP of an open container) is air
     # The outward normal faces the incoming ray.
     td[glass] = refract(d[idx][glass], outer.normals[idx][glass], 1.0 / wall_ior)
     good = np.all(np.isfinite(td), axis=1)
     idx, td = idx[good], td[good]
-    start = outer.points[idx] + 1e-9 * td
+    start = outer.points[idx] + RAY_T_MIN_M * td
     inner = container.intersect_inner(start, td)
-    # Through the wall the ray enters the cavity; through the opening it starts inside and
+    # Through the glass the ray enters the cavity; through the opening it starts inside and
     # meets the wall (or the bottom) where it leaves: `RayHits.points` is the first ahead.
     out[idx[inner.hit]] = inner.points[inner.hit]
     return out

@@ -223,7 +223,8 @@ def hit_cylinder(o, d, radius, z0, z1, inside):
 
 def hit_box(o, d, lo, hi):
     """Entry of rays into an axis-aligned box (slab method): points and the entered face's outward normal."""
-    t1, t2 = (lo - o) / d, (hi - o) / d
+    with np.errstate(divide="ignore", invalid="ignore"):  # a ray parallel to a slab: +-inf, as the method wants
+        t1, t2 = (lo - o) / d, (hi - o) / d
     tmin = np.minimum(t1, t2)
     axis = np.argmax(tmin, axis=1)
     t = tmin[np.arange(len(o)), axis]

@@ -6,6 +6,8 @@ from conftest import trace_through_wall
 
 from geolevel import Camera
 from geolevel.container import box, cylinder
+from geolevel.errors import InputError
+from geolevel.physics import refract
 from geolevel.projection import through_wall
 from geolevel.transforms import invert, look_at
 
@@ -33,7 +35,7 @@ def test_through_wall_matches_the_hand_tracer(container, elevation):
     e = np.radians(elevation)
     T = invert(look_at([0.0, -0.3 * np.cos(e), 0.045 + 0.3 * np.sin(e)], [0.0, 0.0, 0.045]))
     xy = _front_wall_pixels(container, T)
-    got = through_wall(CAM, invert(T), container, xy, 1.5)
+    got = through_wall(CAM, T, container, xy, 1.5)
     want = trace_through_wall(CAM, container, T, xy, 1.5)
     np.testing.assert_allclose(got, want, atol=1e-9)
 
@@ -41,23 +43,56 @@ def test_through_wall_matches_the_hand_tracer(container, elevation):
 def test_through_wall_lands_lower_from_above_and_straight_head_on():
     T = invert(look_at([0.0, -0.3, 0.045], [0.0, 0.0, 0.045]))  # level with the point: no bend
     xy = CAM.project((T @ [0.0, -0.035, 0.045, 1.0])[None, :3])
-    np.testing.assert_allclose(through_wall(CAM, invert(T), BEAKER, xy, 1.5)[0], [0.0, -0.033, 0.045], atol=1e-9)
+    np.testing.assert_allclose(through_wall(CAM, T, BEAKER, xy, 1.5)[0], [0.0, -0.033, 0.045], atol=1e-9)
     T = invert(look_at([0.0, -0.335, 0.345], [0.0, -0.035, 0.045]))  # 45 degrees down onto the point
     xy = CAM.project((T @ [0.0, -0.035, 0.045, 1.0])[None, :3])
     straight = 0.045 - 0.002  # tan 45 = 1: a straight ray would drop the wall's thickness
-    p = through_wall(CAM, invert(T), BEAKER, xy, 1.5)[0]
+    p = through_wall(CAM, T, BEAKER, xy, 1.5)[0]
     assert straight < p[2] < 0.045 and np.isclose(np.hypot(p[0], p[1]), 0.033)
     assert np.isclose(0.045 - p[2], 0.002 * np.tan(np.arcsin(np.sin(np.radians(45)) / 1.5)), atol=1e-9)
+
+
+@pytest.mark.parametrize("elevation", [30.0, 60.0])
+def test_a_closed_top_wall_bends_rays_like_a_side_wall(elevation):
+    # Pixels on the closed flask's top wall, seen from above: glass, not an opening.
+    e = np.radians(elevation)
+    T = invert(look_at([0.0, -0.3 * np.cos(e), 0.09 + 0.3 * np.sin(e)], [0.0, 0.0, 0.09]))
+    g = np.linspace(-0.6, 0.6, 7)
+    X = np.array([[x * FLASK.outer.half_x, y * FLASK.outer.half_y, FLASK.outer.z1] for x in g for y in g])
+    xy = CAM.project(X @ T[:3, :3].T + T[:3, 3])
+    np.testing.assert_allclose(through_wall(CAM, T, FLASK, xy, 1.5), trace_through_wall(CAM, FLASK, T, xy, 1.5), atol=1e-9)
+
+
+def test_the_rim_is_glass_and_the_opening_air():
+    T = invert(look_at([0.0, -0.3, 0.35], [0.0, 0.0, 0.095]))
+    rim = np.array([[0.0, -0.034, 0.095]])                      # on the rim's top, between 33 and 35 mm
+    xy = CAM.project(rim @ T[:3, :3].T + T[:3, 3])
+    p = through_wall(CAM, T, BEAKER, xy, 1.5)[0]
+    d = (invert(T)[:3, :3] @ CAM.rays(xy)[0])
+    bent = refract(d[None], np.array([[0.0, 0.0, 1.0]]), 1 / 1.5)[0]
+    # On the inner wall, along the ray bent at the rim's top.
+    assert np.hypot(p[0], p[1]) == pytest.approx(0.033, abs=1e-9) and p[2] < 0.095
+    np.testing.assert_allclose(np.cross(p - rim[0], bent), 0.0, atol=1e-12)
+
+
+def test_through_wall_bad_input_names_the_parameter():
+    T = invert(look_at([0.0, -0.3, 0.35], [0.0, 0.0, 0.095]))
+    with pytest.raises(InputError, match="`wall_ior` must be a refractive index >= 1"):
+        through_wall(CAM, T, BEAKER, np.array([[320.0, 240.0]]), 0.5)
+    with pytest.raises(InputError, match="`camera_from_container`"):
+        through_wall(CAM, np.eye(3), BEAKER, np.array([[320.0, 240.0]]), 1.5)
+    with pytest.raises(InputError, match="`xy_in_image`"):
+        through_wall(CAM, T, BEAKER, np.array([[np.nan, 240.0]]), 1.5)
 
 
 def test_through_wall_the_opening_is_air_and_misses_are_nan():
     T = invert(look_at([0.0, -0.05, 0.4], [0.0, 0.0, 0.0]))  # looking into the beaker from above
     inside = CAM.project((T @ [0.0, 0.02, 0.05, 1.0])[None, :3])  # through the opening to the back wall
-    p = through_wall(CAM, invert(T), BEAKER, inside, 1.5)[0]
+    p = through_wall(CAM, T, BEAKER, inside, 1.5)[0]
     d = (invert(T) @ [*CAM.rays(inside)[0], 0.0])[:3]
     origin = invert(T)[:3, 3]
     # Straight on: the point lies on the pixel's own ray.
     np.testing.assert_allclose(np.cross(p - origin, d), 0.0, atol=1e-12)
     away = np.array([[5.0, 5.0]])
-    assert np.all(np.isnan(through_wall(CAM, invert(T), BEAKER, away, 1.5)))
-    assert through_wall(CAM, invert(T), BEAKER, np.zeros((0, 2)), 1.5).shape == (0, 3)
+    assert np.all(np.isnan(through_wall(CAM, T, BEAKER, away, 1.5)))
+    assert through_wall(CAM, T, BEAKER, np.zeros((0, 2)), 1.5).shape == (0, 3)

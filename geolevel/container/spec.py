@@ -190,7 +190,7 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     ------
     GeometryError
         A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh
-        (its bounds, or through its wall: the first such cavity vertex is named);
+        (its bounds, or through its wall at one of up to 400 sampled cavity vertices, named);
         faces that index no vertex.
     ShapeError, DTypeError, InputError
         Vertices not a finite ``(V, 3)`` array, faces not an ``(F, 3)`` integer array.
@@ -226,8 +226,15 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     return Container(name, "mesh", outer, cavity, spec, _placement(name, extra, float(hi_o[2])))
 
 
-#: Cavity vertices tested against the outer mesh in `from_mesh` (evenly strided): one ray each.
-_POKE_SAMPLES = 400
+#: Cavity vertices tested against the outer mesh in `from_mesh` (evenly strided), one ray each:
+#: at most `_POKE_SAMPLES`, fewer for a large outer mesh (`_POKE_BUDGET` ray-face tests in all,
+#: about 0.2 s; at least `_POKE_MIN_SAMPLES`).
+_POKE_SAMPLES, _POKE_MIN_SAMPLES, _POKE_BUDGET = 400, 16, 1_000_000
+#: How far (a fraction of the container's size) a tested vertex is moved into the cavity, off
+#: the surfaces it shares with the outer mesh (the opening's rim).
+_POKE_NUDGE = 1e-6
+#: The test rays' direction, oblique: along an axis they would run in the faces of boxes and lathes.
+_POKE_DIRECTION = np.array([0.5773, 0.5774, 0.5774]) / np.linalg.norm([0.5773, 0.5774, 0.5774])
 
 
 def _outside_point(outer: MeshSolid, cavity: MeshSolid, cavity_normals: np.ndarray):
@@ -235,15 +242,15 @@ def _outside_point(outer: MeshSolid, cavity: MeshSolid, cavity_normals: np.ndarr
 
     Each tested vertex is moved a hair into the cavity (against its outward normal), off the
     surfaces it may share with the outer mesh (the opening's rim); a ray from there must first
-    leave the outer solid. At most `_POKE_SAMPLES` vertices are tested.
+    leave the outer solid. Sampled vertices only: a hole between them (a cavity face crossing a
+    groove of the outer wall, a bulge of a few vertices) is not found.
     """
     v = cavity.vertices
-    idx = np.unique(np.linspace(0, len(v) - 1, min(len(v), _POKE_SAMPLES)).round().astype(np.int64))
+    n = int(np.clip(_POKE_BUDGET // max(1, len(outer.faces)), _POKE_MIN_SAMPLES, _POKE_SAMPLES))
+    idx = np.unique(np.linspace(0, len(v) - 1, min(len(v), n)).round().astype(np.int64))
     size = float(np.max(outer.vertices.max(axis=0) - outer.vertices.min(axis=0)))
-    p = v[idx] - 1e-6 * size * cavity_normals[idx]
-    # An oblique direction: a ray along an axis would run along the faces of boxes and lathes.
-    d = np.broadcast_to(np.array([0.5773, 0.5774, 0.5774]) / np.linalg.norm([0.5773, 0.5774, 0.5774]), p.shape)
-    hits = outer.intersect(p, d)
+    p = v[idx] - _POKE_NUDGE * size * cavity_normals[idx]
+    hits = outer.intersect(p, np.broadcast_to(_POKE_DIRECTION, p.shape))
     inside = hits.hit & (hits.t_near <= 0) & (hits.t_far > 0)
     return None if np.all(inside) else v[idx][int(np.argmin(inside))]
 

@@ -421,7 +421,7 @@ def _bezier(camera, T, container, ev, line, up_in, hmax, opt):
         return None, None, None
     curve = model.points(50)
     agree = float(np.sqrt(np.mean(model.reach_residuals(line) ** 2)))
-    h_bez = _line_level(camera, invert(T), container, curve, up_in, hmax, seen_offset(container, opt), opt.refraction)
+    h_bez = _line_level(camera, T, container, curve, up_in, hmax, seen_offset(container, opt), opt.refraction)
     return model.control_points.copy(), h_bez, agree
 
 
@@ -434,11 +434,12 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     when the line is the meniscus top. None when fewer than 4 rays meet the wall. Works for any
     system's line (TCLD's Bezier, a mask's top boundary), so all are measured alike.
 
-    With ``refraction`` (the default) the line is taken as seen through the front wall: each
-    ray is bent by Snell's law where it enters the wall (`geolevel.projection.through_wall`),
-    as the light it sees came. A straight ray through a 1.3 mm glass wall seen 60 degrees from
-    above meets the inner wall 1.3 mm below where the light came from. ``False`` intersects
-    straight rays, as DTLD's released code does.
+    With ``refraction`` (the default) the line is taken as seen through the wall: each ray is
+    bent by Snell's law where it enters the glass (`geolevel.projection.through_wall`), as the
+    light it sees came, and a ray through the opening goes on to the wall it meets inside. A
+    straight ray through a 1.3 mm glass wall seen 60 degrees from above meets the inner wall
+    1.3 mm below where the light came from. ``False`` takes straight rays to where they enter
+    the cavity, as DTLD's released code does (through the opening: its plane, the brim).
 
     Examples
     --------
@@ -458,16 +459,17 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     up_in = T[:3, :3].T @ up_c
-    return _line_level(camera, invert(T), container, xy, up_in, container.max_height(up_in), meniscus,
+    return _line_level(camera, T, container, xy, up_in, container.max_height(up_in), meniscus,
                        as_bool("refraction", refraction))
 
 
-def _line_level(camera, Tinv, container, xy, up_in, hmax, meniscus, refraction=True):
-    """`level_from_line` on checked inputs: ``Tinv`` container_from_camera, ``hmax`` the brim height."""
-    if refraction and container.wall_thickness != 0:
-        P = through_wall(camera, Tinv, container, xy, wall_ior(container.material))
+def _line_level(camera, T, container, xy, up_in, hmax, meniscus, refraction=True):
+    """`level_from_line` on checked inputs: ``T`` camera_from_container, ``hmax`` the brim height."""
+    if refraction:
+        P = through_wall(camera, T, container, xy, wall_ior(container.material))
         P = P[np.all(np.isfinite(P), axis=1)]
     else:
+        Tinv = invert(T)
         rays = camera.rays(xy) @ Tinv[:3, :3].T
         o = np.broadcast_to(Tinv[:3, 3], rays.shape).copy()
         hits = container.intersect_inner(o, rays)

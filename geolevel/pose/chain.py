@@ -104,13 +104,17 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     starts = {}
     for k, (c, box, rest) in enumerate(zip(containers, boxes, rests)):
         first, why = box_start(box, camera, plane, c, rest=rest)
-        if first is None:
-            out[k] = PoseRefinement("no_start", f"box {np.round(box, 1).tolist()} gives no pose: {why}")
-            continue
-        if _round_upright(c, first):
+        if first is not None and _round_upright(c, first):
             starts[k] = [first] * len(turns)
-        else:
-            starts[k] = [first] + [pose_from_box(box, camera, plane, c, rest=rest, yaw=t) or first for t in turns[1:]]
+            continue
+        # A box fits a long container at some yaws only (a lying tube seen side-on): each yaw
+        # that fits starts a fit, the others take the first that does.
+        by_yaw = [first] + [pose_from_box(box, camera, plane, c, rest=rest, yaw=t) for t in turns[1:]]
+        fitting = [p for p in by_yaw if p is not None]
+        if not fitting:
+            out[k] = PoseRefinement("no_start", f"box {np.round(box, 1).tolist()} gives no pose at any of {len(turns)} yaws: {why}")
+            continue
+        starts[k] = [p if p is not None else fitting[0] for p in by_yaw]
     todo = sorted(starts)
     if not todo:
         return out

@@ -348,8 +348,9 @@ def pose_from_box(box_xywh, camera: Camera, plane: Plane, container: Container, 
     return box_start(box_xywh, camera, plane, container, rest, yaw)[0]
 
 
-def box_start(box_xywh, camera: Camera, plane: Plane, container: Container, rest="standing", yaw: float = 0.0):
-    """`pose_from_box` with its reason: ``(PlanePose, "")`` or ``(None, why there is no pose)``.
+def box_start(box_xywh, camera: Camera, plane: Plane, container: Container, rest="standing",
+              yaw: float = 0.0) -> tuple[PlanePose | None, str | None]:
+    """`pose_from_box` with its reason: ``(PlanePose, None)`` or ``(None, why there is no pose)``.
 
     Examples
     --------
@@ -383,7 +384,7 @@ def box_start(box_xywh, camera: Camera, plane: Plane, container: Container, rest
         d = to_plane[:3, :3] @ (foot - here)
         pose = pose.with_params(pose.x + d[0], pose.y + d[1], pose.yaw)
     why = box_fit(b, camera, pose, container)
-    return (None, why) if why else (pose, "")
+    return (None, why) if why else (pose, None)
 
 
 def box_fit(box_xywh, camera: Camera, pose: PlanePose, container: Container) -> str | None:
@@ -402,6 +403,8 @@ def box_fit(box_xywh, camera: Camera, pose: PlanePose, container: Container) -> 
     from ..projection import silhouette_polygon
 
     b = as_matrix("box_xywh", box_xywh, (4,))
+    if not (b[2] > 0 and b[3] > 0):
+        raise InputError(f"`box_xywh` must have width and height > 0, got {b.tolist()}")
     hull = silhouette_polygon(camera, pose.camera_from_container, container, segments=32)
     if len(hull) < 3:
         return "the container there would not be seen"

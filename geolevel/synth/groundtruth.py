@@ -60,7 +60,6 @@ def seen_through_wall(camera: Camera, camera_from_container, container: Containe
         Refractive index of the wall (`geolevel.synth.materials.wall_ior`).
     """
     T = as_rigid("camera_from_container", camera_from_container)
-    Tinv = invert(T)
     X = np.asarray(points_in_container, dtype=np.float64)
     q = camera.project(X @ T[:3, :3].T + T[:3, 3])
     active = np.all(np.isfinite(q), axis=1)
@@ -68,9 +67,9 @@ def seen_through_wall(camera: Camera, camera_from_container, container: Containe
         if not np.any(active):
             break
         qa = q[active]
-        f0 = through_wall(camera, Tinv, container, qa, wall_ior) - X[active]
-        fx = through_wall(camera, Tinv, container, qa + [_FD_STEP_PX, 0.0], wall_ior) - X[active]
-        fy = through_wall(camera, Tinv, container, qa + [0.0, _FD_STEP_PX], wall_ior) - X[active]
+        f0 = through_wall(camera, T, container, qa, wall_ior) - X[active]
+        fx = through_wall(camera, T, container, qa + [_FD_STEP_PX, 0.0], wall_ior) - X[active]
+        fy = through_wall(camera, T, container, qa + [0.0, _FD_STEP_PX], wall_ior) - X[active]
         J = np.stack([(fx - f0) / _FD_STEP_PX, (fy - f0) / _FD_STEP_PX], axis=2)  # (n, 3, 2)
         JtJ = np.einsum("nki,nkj->nij", J, J)
         Jtr = np.einsum("nki,nk->ni", J, f0)
@@ -91,7 +90,7 @@ def seen_through_wall(camera: Camera, camera_from_container, container: Containe
     final = np.full(len(X), np.inf)
     fin = np.all(np.isfinite(q), axis=1)
     if np.any(fin):
-        final[fin] = np.linalg.norm(through_wall(camera, Tinv, container, q[fin], wall_ior) - X[fin], axis=1)
+        final[fin] = np.linalg.norm(through_wall(camera, T, container, q[fin], wall_ior) - X[fin], axis=1)
     q[~(final < _HIT_TOL_M)] = np.nan
     return q
 

@@ -47,6 +47,18 @@ def test_a_box_above_the_horizon_has_no_start():
     assert fit.status == "no_start" and "above the horizon" in fit.reason and fit.camera_from_container is None
 
 
+def test_a_lying_tube_whose_box_fits_another_yaw_only_is_fitted():
+    # Seen side-on, a lying tube's box is 4 times too short for its outline at yaw 0: the
+    # yaws that fit start the fit; the box gives no start only when no yaw fits.
+    tube = cylinder("tube", outer_radius=0.0085, height=0.12, wall=0.001, bottom=0.002)
+    truth = pose_from_position([0.0, 0.5], TABLE, tube, rest="lying", yaw=np.pi / 2)
+    img, boxes = _draw([tube], [truth])
+    [fit] = poses_from_boxes(img, CAM, [tube], TABLE, boxes, rests=["lying"])
+    assert fit.status != "no_start", fit.reason
+    [none] = poses_from_boxes(img, CAM, [tube], TABLE, [np.asarray(boxes[0]) * [1, 1, 1, 0.1]], rests=["lying"])
+    assert none.status == "no_start" and "at any of" in none.reason and "times as tall as the box" in none.reason
+
+
 def test_one_box_per_container():
     c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
     with pytest.raises(InputError, match="one entry per container"):

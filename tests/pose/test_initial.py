@@ -96,6 +96,9 @@ def test_a_box_the_container_cannot_fit_gives_no_pose_and_says_why():
     hull = silhouette_polygon(CAM, truth.camera_from_container, BEAKER)
     lo, hi = hull.min(axis=0), hull.max(axis=0)
     assert box_fit([*lo, *(hi - lo)], CAM, truth, BEAKER) is None
+    assert box_start([*lo, *(hi - lo)], CAM, TABLE, BEAKER)[1] is None
+    with pytest.raises(InputError, match="`box_xywh` must have width and height > 0"):
+        box_fit([lo[0], lo[1], 10.0, 0.0], CAM, truth, BEAKER)
     assert box_fit([lo[0], lo[1], hi[0] - lo[0], 2 * (hi[1] - lo[1])], CAM, truth, BEAKER) is None  # a loose box
     assert "0.25 times as tall" in box_fit([lo[0], lo[1], hi[0] - lo[0], 4 * (hi[1] - lo[1])], CAM, truth, BEAKER)
 
