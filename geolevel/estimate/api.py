@@ -301,9 +301,15 @@ def read_level(image, prepared) -> LevelEstimate:
     if snr < _MIN_SNR:
         d_in = inside_delta_e(ev.lab, p.beside, reg.usable)
         hint = no_line_hint(d_in)
+        refused = {"snr": snr, "inside_delta_e": d_in}
+        best = ""
+        if score[j] > 0:
+            # What a caller may look at, not an estimate: the best level and its nearest rival.
+            refused.update(candidate_height=float(heights[j]), candidate_peak_ratio=diag["peak_ratio"])
+            best = (f"; the best level, {heights[j] * 1e3:.0f} mm, is not taken "
+                    f"(the best elsewhere scores {diag['peak_ratio']:.2f} of it)")
         return LevelEstimate(status=R.NO_EDGE, reason=f"no level stands out (prominence {snr:.1f} MAD < {_MIN_SNR})"
-                                                      + (f"; {hint}" if hint else ""), profile=prof,
-                             diagnostics={"snr": snr, "inside_delta_e": d_in})
+                                                      + best + (f"; {hint}" if hint else ""), profile=prof, diagnostics=refused)
     h = float(heights[j])
     if opt.subpixel:
         # Fine pass around the coarse peak, on the same normalisation and baseline.

@@ -57,7 +57,10 @@ class LevelEstimate:
         ``snr`` (the level's prominence in MADs of the profile); with the background check,
         ``delta_e_liquid``, ``delta_e_air`` and ``background_agreement`` (`background`). A
         ``no_edge`` result whose level did not stand out carries ``snr`` and ``inside_delta_e``
-        (how far the inside is from the background beside it; its reason says what that hints).
+        (how far the inside is from the background beside it; its reason says what that hints),
+        and where some level scored, ``candidate_height`` (m) and ``candidate_peak_ratio``: the
+        best level and how close the best one 3 mm or more from it came, for a caller that wants
+        to look again; they are not an estimate.
     """
 
     status: str

@@ -280,6 +280,21 @@ def test_no_line_says_what_the_inside_looks_like():
     assert est.diagnostics["inside_delta_e"] == pytest.approx(0.0, abs=0.5)
 
 
+def test_a_refused_level_names_its_best_candidate(monkeypatch):
+    import geolevel.estimate.api as api
+
+    c, T, h = _beaker(), _pose(25.0), 0.045
+    img = _liquid_image(c, T, h, np.random.default_rng(7))
+    monkeypatch.setattr(api, "_MIN_SNR", 1e9)  # no level stands out that much
+    est = estimate_level(img, CAM, c, T)
+    assert est.status == "no_edge" and est.height is None
+    assert est.diagnostics["candidate_height"] == pytest.approx(h, abs=1e-3)
+    assert 0 <= est.diagnostics["candidate_peak_ratio"] < 0.5
+    assert "the best level, 45 mm, is not taken" in est.reason
+    blank = estimate_level(np.full((480, 640, 3), 128, np.uint8), CAM, c, T)
+    assert "candidate_height" not in blank.diagnostics and "best level" not in blank.reason
+
+
 def test_a_lying_flask_line_covers_its_whole_front():
     # Lying flat (up is its +y), a thin layer meets the long front face, the end walls and the
     # back face; the loop's first generators fall on the front face, so its front-facing points
