@@ -306,8 +306,9 @@ def read_level(image, prepared) -> LevelEstimate:
         if score[j] > 0:
             # What a caller may look at, not an estimate: the best level and its nearest rival.
             refused.update(candidate_height=float(heights[j]), candidate_peak_ratio=diag["peak_ratio"])
-            best = (f"; the best level, {heights[j] * 1e3:.0f} mm, is not taken "
-                    f"(the best elsewhere scores {diag['peak_ratio']:.2f} of it)")
+            rival = (f"a level {_SECOND_PEAK_SEP_M * 1e3:.0f} mm or more from it scores {diag['peak_ratio']:.2f} of it"
+                     if diag["peak_ratio"] >= 0.05 else "it barely rises above the profile's spread")
+            best = f"; the best level, {heights[j] * 1e3:.0f} mm, is not taken ({rival})"
         return LevelEstimate(status=R.NO_EDGE, reason=f"no level stands out (prominence {snr:.1f} MAD < {_MIN_SNR})"
                                                       + best + (f"; {hint}" if hint else ""), profile=prof, diagnostics=refused)
     h = float(heights[j])
