@@ -433,6 +433,9 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
     else:
         vi, fi = derive_cavity(vo, fo, wall, bottom, pitch=pitch, source=str(outer_path))
         source = f"{outer_path}, cavity derived"
+        # The wall the cavity was derived with: the estimator moves the contact line seen
+        # through it (`Container.wall_thickness`), as for a parametric entry.
+        extra = {**(extra or {}), "wall": round(float(wall) * MM_PER_M, 6)}
     return from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
 
 

@@ -243,7 +243,7 @@ class Container:
 
     @property
     def wall_thickness(self) -> float | None:
-        """Side-wall thickness (m) of a parametric container; None for meshes."""
+        """Side-wall thickness (m): a parametric container's, or a mesh container's whose entry gives it (a cavity derived from the wall); None for other meshes."""
         w = self.spec.get("wall")
         return None if w is None else float(w) / 1000.0
 

@@ -173,6 +173,7 @@ def test_container_from_cad_with_a_wall(tmp_path):
     assert jar.kind == "mesh" and jar.material == "glass"
     assert jar.height == pytest.approx(0.06, abs=1e-12) and jar.max_height() == pytest.approx(0.057, abs=1e-12)
     assert jar.capacity() == pytest.approx(math.pi * 0.028**2 * 0.057 * polygon_factor(96), rel=1e-3)
+    assert jar.wall_thickness == pytest.approx(0.002)  # kept: the estimator models the line seen through it
 
 
 def test_container_from_cad_with_an_inner_mesh(tmp_path):
@@ -184,6 +185,7 @@ def test_container_from_cad_with_an_inner_mesh(tmp_path):
     cup = cad.container_from_cad("cup", outer, "in", inner_path=inner)
     assert cup.capacity() == pytest.approx(ref.capacity() * polygon_factor(256), rel=1e-6)  # STL is float32
     assert cup.max_height() == pytest.approx(ref.max_height(), abs=1e-6)
+    assert cup.wall_thickness is None  # not given with an inner mesh
 
 
 def test_container_from_cad_argument_errors(tmp_path):

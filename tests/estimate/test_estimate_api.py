@@ -359,6 +359,25 @@ def test_level_from_line_reads_the_seen_line_at_its_height(elev, h):
     assert len(pinhole) >= len(seen)
 
 
+def test_a_mesh_container_with_its_wall_is_seen_through_the_wall_like_a_cylinder():
+    from geolevel.container import from_mesh
+    from geolevel.estimate import level_from_line
+    from geolevel.estimate.hypotheses import project_curves
+
+    c = _beaker("glass")
+    vo, fo = c.outer_mesh(256)
+    vi, fi = c.cavity_mesh(256)
+    T, opt = _pose(45.0), EstimatorOptions(meniscus=False)
+    for extra, off in (({"material": "glass", "wall": 2.0}, 0.1e-3), ({"material": "glass"}, None)):
+        m = from_mesh("b", vo, fo, vi, fi, extra=extra)
+        seen = project_curves(CAM, T, m, [0.04], [0, 0, 1], opt)
+        h = level_from_line(CAM, T, m, seen.xy[0][seen.front[0]])
+        if off is not None:  # the forward model and the exact read-back agree, as for the cylinder
+            assert h == pytest.approx(0.04, abs=off)
+        else:  # no wall given: the hypotheses are drawn unbent, and read back through glass high
+            assert h - 0.04 > 1e-3
+
+
 def test_level_from_line_bad_refraction_flag_and_too_few_points():
     from geolevel.estimate import level_from_line
 
