@@ -60,6 +60,12 @@ PARAMETERS = ("bottom", "wall", "scale")
 #: disagree (wrong levels, wrong volumes or the wrong container), not that the entry is refined.
 PRIOR_BOUND = 4.0
 
+#: What a calibration that finds no clear line in most of its images tells the user. On the
+#: rendered sets clear water reads worst (MAPE 0.62 on seed 12001, against 0.14-0.29 for tinted
+#: liquids) and so do views within 10 degrees of the surface (median 2.1 mm against 0.3-0.7 above).
+WEAK_LINE_HINT = ("The liquid's line is weak in these images: a tinted liquid (a drop of food colouring) "
+                  "and a camera 20 degrees or more above the surface show it better")
+
 #: Samples whose volume residual after the fit exceeds this many sigmas are named as outliers.
 OUTLIER_SIGMAS = 3.0
 
@@ -765,7 +771,9 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
             (samples.append(s) if s is not None else rejected.append((item.name, why)))
         if len(samples) < 2:
             detail = "; ".join(f"{n}: {w}" for n, w in rejected)
-            raise InputError(f"`images`: only {len(samples)} of {len(images)} images give a level ({detail})")
+            weak = sum(("no level stands out" in w or w.startswith("confidence")) for _, w in rejected)
+            hint = (f". {WEAK_LINE_HINT}" if 2 * weak >= len(rejected) else "")
+            raise InputError(f"`images`: only {len(samples)} of {len(images)} images give a level ({detail}){hint}")
         new = fit_fill(container, samples, opt)
         rounds += 1
         if first_before is None:

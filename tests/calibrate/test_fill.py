@@ -241,8 +241,10 @@ def test_rendered_images_without_a_level_are_listed_not_dropped(rendered):
                       rendered[0].camera_from_container, rendered[0].volume)
     cal = calibrate_fill(wrong_entry(), [*rendered[:3], blank], FillCalibrationOptions(rounds=1))
     assert [n for n, _ in cal.rejected] == ["blank.png"]
-    with pytest.raises(InputError, match=r"only 1 of 2 images give a level \(blank.png: "):
+    with pytest.raises(InputError, match=r"only 1 of 2 images give a level \(blank.png: ") as err:
         calibrate_fill(wrong_entry(), [rendered[0], blank], FillCalibrationOptions(rounds=1))
+    # A blank image shows no line: the error says what shows one better.
+    assert "a tinted liquid (a drop of food colouring) and a camera 20 degrees or more above" in str(err.value)
 
 
 def test_rendered_volume_above_the_entry_is_refused(rendered):
