@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .container import Container
+from .container import TOP, Container
 from .errors import InputError
 from .physics import refract
 from .tolerances import RAY_T_MIN_M
@@ -192,9 +192,12 @@ def through_wall(camera: Camera, camera_from_container, container: Container, xy
     if not np.any(ok):
         return out
     idx = np.flatnonzero(ok)
-    # The opening: the straight ray enters the cavity where it enters the outer solid.
-    straight = container.intersect_inner(o[idx], d[idx])
-    glass = ~(straight.hit & (np.abs(straight.t_near - outer.t_near[idx]) <= OPENING_TOL_M))
+    # The opening: a ray into the outer solid's top that enters the cavity right there.
+    glass = np.ones(len(idx), dtype=bool)
+    top = np.flatnonzero(outer.parts[idx] == TOP)
+    if len(top):
+        straight = container.intersect_inner(o[idx[top]], d[idx[top]])
+        glass[top] = ~(straight.hit & (np.abs(straight.t_near - outer.t_near[idx[top]]) <= OPENING_TOL_M))
     td = d[idx].copy()
     # The outward normal faces the incoming ray.
     td[glass] = refract(d[idx][glass], outer.normals[idx][glass], 1.0 / wall_ior)
