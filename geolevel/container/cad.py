@@ -36,7 +36,7 @@ import numpy as np
 
 from ..conventions import MM_PER_M
 from ..errors import GeometryError, InputError, MissingFileError
-from ..tolerances import FLAT_TOL_FRACTION, HORIZONTAL_NZ, MESH_WELD_M
+from ..tolerances import FLAT_TOL_FRACTION, HORIZONTAL_NZ, MESH_WELD_M, RAY_T_MIN_M
 from ..validate import as_scalar, choice
 from .model import Container
 from .spec import from_mesh
@@ -430,6 +430,13 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
         vi, fi = load_mesh(inner_path, unit)
         vi, fi = to_container_frame(vi, fi, container_from_mesh=T)
         source = f"{outer_path}, {inner_path}"
+        c = from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
+        w = side_wall_thickness(c)
+        if w is None:
+            return c
+        # The side wall measured between the two meshes: the estimator moves the contact line
+        # seen through it (`Container.wall_thickness`), as for a parametric entry.
+        extra = {**(extra or {}), "wall": round(w * MM_PER_M, 3)}
     else:
         vi, fi = derive_cavity(vo, fo, wall, bottom, pitch=pitch, source=str(outer_path))
         source = f"{outer_path}, cavity derived"
@@ -437,6 +444,40 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
         # through it (`Container.wall_thickness`), as for a parametric entry.
         extra = {**(extra or {}), "wall": round(float(wall) * MM_PER_M, 6)}
     return from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
+
+
+#: Cavity faces of the side wall whose outward normal is within this of horizontal count in
+#: `side_wall_thickness` (|normal z| below it); at most `_WALL_SAMPLES` of them, strided.
+_SIDE_NORMAL_Z, _WALL_SAMPLES = 0.5, 64
+
+
+def side_wall_thickness(container: Container) -> float | None:
+    """Median side-wall thickness (m) of a mesh container, from its cavity out along the normals; None if not measurable.
+
+    The centres of the cavity's side faces (normals within 30 degrees of horizontal, up to 64 of
+    them) are followed along their outward normal to the outer surface.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder, from_mesh
+    >>> ref = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> vo, fo = ref.outer_mesh(128)
+    >>> vi, fi = ref.cavity_mesh(128)
+    >>> round(side_wall_thickness(from_mesh("b", vo, fo, vi, fi)) * 1e3, 2)   # mm
+    2.0
+    """
+    import trimesh
+
+    cav = container.cavity
+    m = trimesh.Trimesh(cav.vertices, cav.faces, process=False)
+    n, centre = m.face_normals, m.triangles_center
+    side = np.flatnonzero(np.abs(n[:, 2]) < _SIDE_NORMAL_Z)
+    if len(side) < 3:
+        return None
+    side = side[np.unique(np.linspace(0, len(side) - 1, min(len(side), _WALL_SAMPLES)).round().astype(np.int64))]
+    hits = container.intersect_outer(centre[side] + RAY_T_MIN_M * n[side], n[side])
+    t = hits.t_far[hits.hit & np.isfinite(hits.t_far) & (hits.t_near <= 0)]
+    return float(np.median(t)) if len(t) >= 3 else None
 
 
 def write_mesh_files(container: Container, folder) -> dict:

@@ -185,7 +185,8 @@ def test_container_from_cad_with_an_inner_mesh(tmp_path):
     cup = cad.container_from_cad("cup", outer, "in", inner_path=inner)
     assert cup.capacity() == pytest.approx(ref.capacity() * polygon_factor(256), rel=1e-6)  # STL is float32
     assert cup.max_height() == pytest.approx(ref.max_height(), abs=1e-6)
-    assert cup.wall_thickness is None  # not given with an inner mesh
+    # Measured between the two meshes, normal to the wall as a parametric entry's is.
+    assert cup.wall_thickness == pytest.approx(0.002, rel=0.01)
 
 
 def test_container_from_cad_argument_errors(tmp_path):
