@@ -30,6 +30,7 @@ True
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -432,17 +433,17 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
         source = f"{outer_path}, {inner_path}"
         c = from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
         w = side_wall_thickness(c)
-        if w is None:
+        if w is None or "wall" in c.spec:
             return c
-        # The side wall measured between the two meshes: the estimator moves the contact line
-        # seen through it (`Container.wall_thickness`), as for a parametric entry.
-        extra = {**(extra or {}), "wall": round(w * MM_PER_M, 3)}
+        # The side wall measured between the two meshes (a wall given in ``extra`` wins): the
+        # estimator moves the contact line seen through it (`Container.wall_thickness`).
+        return replace(c, spec={**c.spec, "wall": round(w * MM_PER_M, 3)})
     else:
         vi, fi = derive_cavity(vo, fo, wall, bottom, pitch=pitch, source=str(outer_path))
         source = f"{outer_path}, cavity derived"
         # The wall the cavity was derived with: the estimator moves the contact line seen
         # through it (`Container.wall_thickness`), as for a parametric entry.
-        extra = {**(extra or {}), "wall": round(float(wall) * MM_PER_M, 6)}
+        extra = {"wall": round(float(wall) * MM_PER_M, 6), **(extra or {})}
     return from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
 
 
@@ -453,6 +454,8 @@ _SIDE_NORMAL_Z, _WALL_SAMPLES = 0.5, 64
 
 def side_wall_thickness(container: Container) -> float | None:
     """Median side-wall thickness (m) of a mesh container, from its cavity out along the normals; None if not measurable.
+
+    A parametric container gives its own (`Container.wall_thickness`).
 
     The centres of the cavity's side faces (normals within 30 degrees of horizontal, up to 64 of
     them) are followed along their outward normal to the outer surface.
@@ -468,6 +471,8 @@ def side_wall_thickness(container: Container) -> float | None:
     """
     import trimesh
 
+    if container.kind != "mesh":
+        return container.wall_thickness
     cav = container.cavity
     m = trimesh.Trimesh(cav.vertices, cav.faces, process=False)
     n, centre = m.face_normals, m.triangles_center
