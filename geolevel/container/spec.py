@@ -199,7 +199,7 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     extra = _extra(extra)
     import trimesh
 
-    solids, normals = [], []
+    solids, meshes_ = [], []
     for label, v, f in (("outer", outer_vertices, outer_faces), ("inner", inner_vertices, inner_faces)):
         v = as_points(f"{label}_vertices", v, 3)
         f = _faces(name, label, f, len(v), source)
@@ -209,14 +209,14 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
         if not m.is_winding_consistent or m.volume <= 0:
             raise GeometryError(f"{name!r}: the {label} mesh ({source}) is inside out or has inconsistent winding")
         solids.append(MeshSolid(m.vertices, m.faces))
-        normals.append(m.vertex_normals)
+        meshes_.append(m)
     outer, cavity = solids
     lo_o, hi_o = outer.vertices.min(axis=0), outer.vertices.max(axis=0)
     lo_c, hi_c = cavity.vertices.min(axis=0), cavity.vertices.max(axis=0)
     tol = 1e-6
     if np.any(lo_c < lo_o - tol) or np.any(hi_c > hi_o + tol):
         raise GeometryError(f"{name!r}: the inner mesh ({source}) extends outside the outer mesh's bounds")
-    poke = _outside_point(outer, cavity, normals[1])
+    poke = _outside_point(outer, cavity, meshes_[1].vertex_normals)  # the cavity's normals only
     if poke is not None:
         raise GeometryError(f"{name!r}: the inner mesh ({source}) pokes through the outer mesh near "
                             f"({poke[0] * MM_PER_M:.1f}, {poke[1] * MM_PER_M:.1f}, {poke[2] * MM_PER_M:.1f}) mm: "
