@@ -120,8 +120,14 @@ class RefineOptions:
     coarse_scale, fine_scale : float
         Scales of the two levels, pixels per image pixel (0.5 and 1.0).
     blur_px : float
-        Gaussian sigma (px of each level) before the gradients (1.5: takes out most sensor
-        and render noise, keeps 1-2 px wide glass edges).
+        Gaussian sigma (px of each level) before the gradients (1.0: takes out most sensor
+        and render noise). Not more: just inside a glass's silhouette the wall shows a band
+        1-2 px wide (grazing reflections, the background bent through the wall), and a wider
+        blur merges that band's edge with the silhouette's, whose gradient maximum then sits
+        inside the outline. The container then looks smaller and higher, so farther away, and
+        its level reads low: with 1.5, round containers refined from their true pose drifted a
+        median 0.8 mm away from the camera (0.4 mm with 1.0) and their levels read 2.1 mm off
+        with the chain's poses (1.1 mm with 1.0).
     colour : bool
         Edges on the colour channel of largest gradient (True) or on luminance (False, a
         third of the cost).
@@ -183,7 +189,7 @@ class RefineOptions:
     bins: int = 6
     coarse_scale: float = 0.5
     fine_scale: float = 1.0
-    blur_px: float = 1.5
+    blur_px: float = 1.0
     colour: bool = True
     canny_low: float = 20.0
     canny_high: float = 50.0
