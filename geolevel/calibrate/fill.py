@@ -655,14 +655,20 @@ def observe(container: Container, item: FillImage, options: FillCalibrationOptio
     _check_image(item, "item")
     opt = _check_options(options)
     _check_volume(container, item.volume, opt.volume_sigma, f"`item` ({item.name}): ")
-    return _observe(container, item, opt, _check_estimator_options(estimator_options))
+    sample, why, _ = _observe(container, item, opt, _check_estimator_options(estimator_options))
+    return sample, why
 
 
 def _observe(container: Container, item: FillImage, opt: FillCalibrationOptions, estimator_options):
-    """`observe` on checked arguments."""
+    """`observe` on checked arguments, and whether a rejection is for a weak line.
+
+    A weak line: the estimator saw no level stand out of its profile (its refusal carries the
+    profile's prominence, ``diagnostics["snr"]``), or the level it saw is not sure enough.
+    """
     from dataclasses import replace
 
     from ..estimate.api import estimate_levels
+    from ..estimate.result import NO_EDGE
 
     T = np.asarray(item.camera_from_container, dtype=np.float64)
     placements = [(container, T), *item.placements]
@@ -671,15 +677,15 @@ def _observe(container: Container, item: FillImage, opt: FillCalibrationOptions,
     est_opt = replace(estimator_options, height_range=window)
     est = estimate_levels(item.image, item.camera, placements, item.up_in_camera, est_opt)[0]
     if not est.ok:
-        return None, f"no estimate ({est.status}: {est.reason})"
+        return None, f"no estimate ({est.status}: {est.reason})", est.status == NO_EDGE and "snr" in (est.diagnostics or {})
     if est.confidence < opt.min_confidence:
-        return None, f"confidence {est.confidence:.2f} below {opt.min_confidence:.2f}"
+        return None, f"confidence {est.confidence:.2f} below {opt.min_confidence:.2f}", True
     up_c = T[:3, 2] if item.up_in_camera is None else as_direction("up_in_camera", item.up_in_camera)
     try:
         z = level_on_axis(container, est.height, T[:3, :3].T @ up_c)
     except InputError as err:
         raise InputError(f"{item.name}: {err}") from None
-    return FillSample(item.name, item.volume, z), ""
+    return FillSample(item.name, item.volume, z), "", False
 
 
 def check_volumes(container: Container, images, volume_sigma: float) -> None:
@@ -765,13 +771,13 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     check_volumes(container, images, opt.volume_sigma)
     current, first_before, cal, rounds = container, None, None, 0
     for _ in range(opt.rounds):
-        samples, rejected = [], []
+        samples, rejected, weak = [], [], 0
         for item in images:
-            s, why = _observe(current, item, opt, estimator_options)
+            s, why, weak_line = _observe(current, item, opt, estimator_options)
             (samples.append(s) if s is not None else rejected.append((item.name, why)))
+            weak += weak_line
         if len(samples) < 2:
             detail = "; ".join(f"{n}: {w}" for n, w in rejected)
-            weak = sum(("no level stands out" in w or w.startswith("confidence")) for _, w in rejected)
             hint = (f". {WEAK_LINE_HINT}" if 2 * weak >= len(rejected) else "")
             raise InputError(f"`images`: only {len(samples)} of {len(images)} images give a level ({detail}){hint}")
         new = fit_fill(container, samples, opt)

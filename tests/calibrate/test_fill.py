@@ -247,6 +247,18 @@ def test_rendered_images_without_a_level_are_listed_not_dropped(rendered):
     assert "a tinted liquid (a drop of food colouring) and a camera 20 degrees or more above" in str(err.value)
 
 
+def test_images_without_a_level_for_another_reason_get_no_line_hint(rendered):
+    # The container's outline misses the image: no line to see better, so no tinted-liquid hint.
+    aside = []
+    for k, it in enumerate(rendered[:2]):
+        T = np.array(it.camera_from_container, dtype=np.float64)
+        T[0, 3] += 5.0
+        aside.append(FillImage(f"aside{k}.png", it.image, it.camera, T, it.volume))
+    with pytest.raises(InputError, match=r"only 0 of 2 images give a level \(aside0.png: no estimate \(out_of_view") as err:
+        calibrate_fill(wrong_entry(), aside, FillCalibrationOptions(rounds=1))
+    assert "tinted liquid" not in str(err.value)
+
+
 def test_rendered_volume_above_the_entry_is_refused(rendered):
     it = rendered[0]
     big = FillImage("big.png", it.image, it.camera, it.camera_from_container, 400e-6)
