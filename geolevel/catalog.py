@@ -179,7 +179,8 @@ def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     Raises
     ------
     CatalogError
-        ``overwrite`` is false and the file exists, or the name is not a plain file name.
+        ``overwrite`` is false and the file exists, the name is not a plain file name, or
+        ``folder`` is a file.
 
     Examples
     --------
@@ -198,6 +199,8 @@ def save(container_spec: dict, folder=None, *, overwrite: bool = True) -> Path:
     geolevel.errors.CatalogError: `name` '../jar' must be a plain file name (no path separators, not starting with '.') to be saved in a catalog folder
     """
     folder = Path(folder) if folder is not None else user_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CatalogError(f"{folder} is a file: give the catalog folder to write the entry in")
     from_spec(container_spec, base_dir=folder)  # refuse to write an entry that does not build
     name = check_entry_name(container_spec["name"])
     path = folder / f"{name}.json"

@@ -14,6 +14,10 @@ VOLUME_RTOL = 1e-11
 #: the float resolution of the plane's offset (~1e-19 m) has no 1e-11 relative precision to reach.
 VOLUME_ATOL_FRACTION = 1e-17
 
+#: Smallest volume (m^3) taken as meant: 1 uL, below a 1536-well plate's 5-10 uL wells. A new
+#: entry holding less, or a known volume under it, is a unit mistake (m for mm, m^3 for mL).
+MIN_VOLUME_M3 = 1e-9
+
 #: Height (m) to which the volume->height inverse is solved: 1e-9 m = 1 nm, far below any
 #: camera's resolution, cheap for Brent's method.
 HEIGHT_XTOL_M = 1e-9

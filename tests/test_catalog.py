@@ -167,6 +167,14 @@ def test_save_refuses_to_overwrite_when_asked(user_catalog):
     assert json.loads(path.read_text())["wall"] == 3
 
 
+def test_save_refuses_a_file_as_its_folder(tmp_path):
+    spec = {"name": "my-jar", "kind": "cylinder", "outer_radius": 40, "height": 80, "wall": 2, "bottom": 3}
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    with pytest.raises(CatalogError, match="afile is a file: give the catalog folder"):
+        catalog.save(spec, afile)
+
+
 def test_bundled_path_is_the_bundled_file_even_when_shadowed(user_catalog):
     assert catalog.bundled_path("beaker-250ml") == catalog.bundled_dir() / "beaker-250ml.json"
     assert catalog.bundled_path("my-jar") is None

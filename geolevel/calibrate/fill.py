@@ -49,7 +49,7 @@ from ..container.model import Container
 from ..container.spec import VOLUME_TABLE_KEY, from_spec, volume_table_entry
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, InputError, ShapeError
-from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M
+from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M, MIN_VOLUME_M3
 from ..transforms import as_rigid
 from ..validate import as_direction, as_image, as_int, as_options, as_scalar, as_sequence
 
@@ -373,6 +373,11 @@ def fit_fill(container: Container, samples, options: FillCalibrationOptions | No
         raise InputError("`samples` are all empty: at least one image must hold liquid")
     dims = _dims_m(container)
     closed = bool(container.spec.get("closed", False))
+    for s in samples:
+        # No fitted wall, bottom or scale puts liquid below the outer bottom or above the brim.
+        if not -HEIGHT_XTOL_M <= s.level_z <= dims["height"] + HEIGHT_XTOL_M:
+            raise InputError(f"{s.name}: `level_z` {s.level_z * 1e3:.2f} mm is outside {container.name!r} "
+                             f"(its outer bottom is at 0, its brim at {dims['height'] * 1e3:.2f} mm)")
     check_consistent(samples, opt)
 
     theta = {"bottom": 0.0, "wall": 0.0, "scale": 1.0}
@@ -551,15 +556,16 @@ def level_on_axis(container: Container, height: float, up_in_container) -> float
     _check_container(container)
     u = as_direction("up_in_container", up_in_container)
     h = as_scalar("height", height, nonnegative=True)
-    hmax = container.max_height(u)
-    if h > hmax + HEIGHT_XTOL_M:
-        raise InputError(f"`height` {h * 1e3:.2f} mm is above the brim of {container.name!r} ({hmax * 1e3:.2f} mm for this up)")
+    # The tilt first: a container on its side or upside down has no brim height to compare with.
     tilt = float(np.arccos(np.clip(u[2], -1.0, 1.0)))
     if tilt > FILL_MAX_TILT_RAD:
         raise InputError(
             f"`up_in_container` is {np.degrees(tilt):.1f} deg from the container's axis: fill calibration needs the "
             f"container upright (within {np.degrees(FILL_MAX_TILT_RAD):.1f} deg)"
         )
+    hmax = container.max_height(u)
+    if h > hmax + HEIGHT_XTOL_M:
+        raise InputError(f"`height` {h * 1e3:.2f} mm is above the brim of {container.name!r} ({hmax * 1e3:.2f} mm for this up)")
     _, offset = container.liquid_plane(h, u)
     return float(offset / u[2])
 
@@ -715,6 +721,9 @@ def check_volumes(container: Container, images, volume_sigma: float) -> None:
 def _check_volume(container: Container, volume, volume_sigma: float, where: str = "") -> float:
     """``volume`` (m^3) if this outside could hold it (`check_volumes`), else an error starting with ``where``."""
     v = as_scalar(f"{where}volume", volume, nonnegative=True)
+    if 0.0 < v < MIN_VOLUME_M3:
+        raise InputError(f"{where}`volume` {v * ML_PER_M3:.3g} mL is under a microlitre: volumes are m^3 in the library "
+                         "and mL in files (`volume_ml`); 0 for an empty container")
     outer = float(container.outer.volume) if hasattr(container.outer, "volume") else container.capacity()
     if v > outer * (1 + 3 * volume_sigma):
         raise InputError(f"{where}`volume` {v * ML_PER_M3:.1f} mL is more than the entry "
@@ -765,6 +774,8 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
     _check_container(container)
     opt = _check_options(options)
     images = _check_sequence("images", images, FillImage)
+    if len(images) < 2:
+        raise InputError(f"`images` must hold at least 2 images with known volumes, got {len(images)}")
     for k, item in enumerate(images):
         _check_image(item, f"images[{k}]")
     estimator_options = _check_estimator_options(estimator_options)
@@ -778,7 +789,7 @@ def calibrate_fill(container: Container, images, options: FillCalibrationOptions
             weak += weak_line
         if len(samples) < 2:
             detail = "; ".join(f"{n}: {w}" for n, w in rejected)
-            hint = (f". {WEAK_LINE_HINT}" if 2 * weak >= len(rejected) else "")
+            hint = (f". {WEAK_LINE_HINT}" if rejected and 2 * weak >= len(rejected) else "")
             raise InputError(f"`images`: only {len(samples)} of {len(images)} images give a level ({detail}){hint}")
         new = fit_fill(container, samples, opt)
         rounds += 1

@@ -18,9 +18,10 @@ from pathlib import Path
 from ..camera import load_camera
 from ..conventions import ML_PER_M3
 from ..dataset.files import read_rgb
-from ..errors import DatasetError, MissingFileError
+from ..errors import DatasetError, DTypeError, MissingFileError
 from ..jsonfile import read_json
 from ..pose_file import load_pose
+from ..validate import as_sequence
 from .fill import FillImage
 
 _ITEM_KEYS = {"image", "pose", "volume_ml", "camera"}
@@ -108,6 +109,20 @@ def images_from_dataset(dataset, split: str, container_name: str, scenes=None) -
     >>> len(items), items[0].name, round(items[0].volume * 1e6)
     (12, 'val/000001/000000[0]', 30)
     """
+    from ..dataset import Dataset
+
+    if not isinstance(dataset, Dataset):
+        raise DTypeError(f"`dataset` must be a geolevel Dataset (`Dataset(folder)`), got {type(dataset).__name__}")
+    if not isinstance(split, str):
+        raise DTypeError(f"`split` must be a split name such as 'val', got {type(split).__name__}")
+    if not isinstance(container_name, str):
+        raise DTypeError(f"`container_name` must be a catalog name, got {type(container_name).__name__}")
+    if scenes is not None:
+        # Scene folder names ("000001"): a bare string is one scene, not its characters.
+        scenes = (scenes,) if isinstance(scenes, str) else as_sequence("scenes", scenes, "scene folder names such as '000001'")
+        bad = [s for s in scenes if not isinstance(s, str)]
+        if bad:
+            raise DTypeError(f"`scenes` must be scene folder names such as '000001', got {bad[0]!r}")
     out = []
     for frame in dataset.frames(split):
         if scenes is not None and frame.scene not in scenes:

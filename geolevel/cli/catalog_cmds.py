@@ -132,17 +132,13 @@ def _new_container(args):
     return c, None
 
 
-#: Smallest capacity (m^3) of a new entry: 1 uL, below a 1536-well plate's 5-10 uL wells; less is
-#: a unit mistake (dimensions in m given to the mm options).
-MIN_CAPACITY_M3 = 1e-9
-
-
 def cmd_container_new(args) -> int:
     """Add a container to a catalog folder from dimensions or a CAD mesh, with table and preview."""
     from .. import catalog
     from ..container import volume_table_entry
     from ..container.preview import preview_image, write_png
     from ..errors import CatalogError, InputError
+    from ..tolerances import MIN_VOLUME_M3
 
     folder = Path(args.out) if args.out else catalog.user_dir()
     if folder.exists() and not folder.is_dir():
@@ -157,8 +153,8 @@ def cmd_container_new(args) -> int:
 
         output_path(args.preview)  # before the entry is written, not after
     c, spec = _new_container(args)
-    if c.capacity() < MIN_CAPACITY_M3:
-        raise InputError(f"{c.name!r} holds {c.capacity() * 1e6:.3g} mL, under the {MIN_CAPACITY_M3 * 1e9:g} uL of a 1536-well plate's "
+    if c.capacity() < MIN_VOLUME_M3:
+        raise InputError(f"{c.name!r} holds {c.capacity() * 1e6:.3g} mL, under the {MIN_VOLUME_M3 * 1e9:g} uL of a 1536-well plate's "
                          "well: the dimensions here are mm (--outer-radius 40 for 40 mm)")
     new_files = [p for p in (folder / f"{c.name}.outer.ply", folder / f"{c.name}.inner.ply") if not p.exists()]
     done = False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from .common import table, write_text
 
@@ -15,9 +16,14 @@ def cmd_calibrate_fill(args) -> int:
     from ..container.spec import to_spec
     from ..conventions import ML_PER_M3
     from ..dataset import Dataset
-    from ..errors import InputError
+    from ..errors import CatalogError, InputError
 
     entry = catalog.load(args.container)
+    # Where the entry goes is checked before the fit, not after it.
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise CatalogError(f"--out {args.out} is a file: give the catalog folder to write the entry in")
+    if args.rename:
+        catalog.check_entry_name(args.rename)
     if (args.samples is None) == (args.dataset is None):
         raise InputError("give the images either as `--samples FILE` or as `--dataset DIR` (one of the two)")
     if args.samples is not None:

@@ -191,6 +191,36 @@ def test_volumes_and_heights_no_entry_could_hold_are_refused():
         level_on_axis(c, 5.0, [0, 0, 1])
 
 
+def test_level_on_axis_tells_a_tilt_before_the_brim():
+    # Lying or upside down, the brim height along up means nothing: the tilt is what is wrong.
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    for up in ([1, 0, 0], [0, 0, -1]):
+        with pytest.raises(InputError, match="deg from the container's axis"):
+            level_on_axis(c, 0.03, up)
+
+
+def test_fit_fill_refuses_a_level_outside_the_container():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    with pytest.raises(InputError, match=r"^b2: `level_z` 500.00 mm is outside 'b' \(its outer bottom is at 0, its brim at 95.00 mm\)"):
+        fit_fill(c, [FillSample("b1", 50e-6, 0.02), FillSample("b2", 100e-6, 0.5)])
+    with pytest.raises(InputError, match=r"^b1: `level_z` -20.00 mm is outside 'b'"):
+        fit_fill(c, [FillSample("b1", 50e-6, -0.02), FillSample("b2", 100e-6, 0.03)])
+
+
+def test_a_volume_under_a_microlitre_is_a_unit_mistake():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    with pytest.raises(InputError, match=r"a.png: `volume` 5e-05 mL is under a microlitre: volumes are m\^3 in the library"):
+        check_volumes(c, [FillImage("a.png", None, None, None, 50e-12)], 0.01)   # 50 uL given in m^3 twice over
+    check_volumes(c, [FillImage("a.png", None, None, None, 0.0)], 0.01)          # empty is a volume
+
+
+def test_calibrate_fill_needs_two_images():
+    c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.004)
+    for images in ([], [ITEM]):
+        with pytest.raises(InputError, match=f"`images` must hold at least 2 images with known volumes, got {len(images)}$"):
+            calibrate_fill(c, images)
+
+
 def test_fit_fill_leaves_its_inputs_alone():
     entry = cylinder("b", outer_radius=0.035, height=0.095, wall=0.0013, bottom=0.0015)
     spec = dict(entry.spec)
@@ -264,6 +294,26 @@ def test_rendered_volume_above_the_entry_is_refused(rendered):
     big = FillImage("big.png", it.image, it.camera, it.camera_from_container, 400e-6)
     with pytest.raises(InputError, match="big.png: `volume` 400.0 mL is more than"):
         calibrate_fill(wrong_entry(), [it, big])
+
+
+@pytest.mark.parametrize("kw, err, message", [
+    ({"split": None}, DTypeError, "`split` must be a split name such as 'val', got NoneType"),
+    ({"container_name": 3}, DTypeError, "`container_name` must be a catalog name, got int"),
+    ({"scenes": 1}, DTypeError, "`scenes` must be a sequence"),
+    ({"scenes": [1]}, DTypeError, "`scenes` must be scene folder names such as '000001', got 1"),
+])
+def test_images_from_dataset_checks_its_arguments(kw, err, message):
+    args = {"split": "val", "container_name": "beaker-250ml", **kw}
+    with pytest.raises(err, match=message):
+        images_from_dataset(Dataset(DATA), **args)
+    with pytest.raises(DTypeError, match="`dataset` must be a geolevel Dataset"):
+        images_from_dataset(str(DATA), "val", "beaker-250ml")
+
+
+def test_images_from_dataset_takes_one_scene_by_its_name():
+    # A scene name is one scene, not a set of characters to match.
+    one = images_from_dataset(Dataset(DATA), "val", "beaker-250ml", scenes="000001")
+    assert len(one) == 6 and all("/000001/" in it.name for it in one)
 
 
 def test_images_from_dataset_names_a_missing_container():

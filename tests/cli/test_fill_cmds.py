@@ -47,3 +47,12 @@ def test_calibrate_fill_needs_exactly_one_image_source(wrong_entry, capsys):
 def test_calibrate_fill_names_a_missing_samples_file(tmp_path, wrong_entry, capsys):
     assert main(["calibrate", "fill", str(wrong_entry), "--samples", str(tmp_path / "none.json")]) == 2
     assert "none.json" in capsys.readouterr().err
+
+
+def test_calibrate_fill_checks_where_it_writes_before_the_fit(tmp_path, wrong_entry, capsys):
+    afile = tmp_path / "afile.json"
+    afile.write_text("{}")
+    assert main(["calibrate", "fill", str(wrong_entry), "--dataset", str(DATA), "--split", "val", "--out", str(afile)]) == 2
+    assert f"--out {afile} is a file" in capsys.readouterr().err
+    assert main(["calibrate", "fill", str(wrong_entry), "--dataset", str(DATA), "--split", "val", "--rename", "../evil"]) == 2
+    assert "must be a plain file name" in capsys.readouterr().err
