@@ -420,6 +420,28 @@ def _oriented(line):
     return (nrm, c) if nrm[0] >= 0 else (-nrm, -c)
 
 
+def check_box(bbox, image) -> np.ndarray:
+    """``bbox`` (``[x, y, w, h]``, pixels) as a float array if a glass can be sought in it, else an `InputError`.
+
+    At least 5x5 px, and overlapping ``image`` (an ``(H, W, ...)`` array) by as much: the
+    keypoint detectors, classical or learned, all need that much of the glass.
+
+    Examples
+    --------
+    >>> check_box([5000, 5000, 100, 100], np.zeros((480, 640)))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `bbox` [x, y, w, h] must overlap the 640x480 image by 5x5 px at least, got [5000.0, 5000.0, 100.0, 100.0]
+    """
+    b = as_matrix("bbox", bbox, (4,))
+    if not (b[2] > 4 and b[3] > 4):
+        raise InputError(f"`bbox` must be at least 5x5 px, got {b.tolist()}")
+    H, W = np.shape(image)[:2]
+    if not (b[0] < W - 4 and b[1] < H - 4 and b[0] + b[2] > 4 and b[1] + b[3] > 4):
+        raise InputError(f"`bbox` [x, y, w, h] must overlap the {W}x{H} image by 5x5 px at least, got {b.tolist()}")
+    return b
+
+
 def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_point=None) -> GlassEvidence:
     """Keypoints and outline evidence of the glass in ``bbox`` (``[x, y, w, h]``, pixels).
 
@@ -453,12 +475,7 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_p
     """
     opt = as_options("options", options, KeypointOptions)
     img = as_image("image", image)
-    b = as_matrix("bbox", bbox, (4,))
-    if not (b[2] > 4 and b[3] > 4):
-        raise InputError(f"`bbox` must be at least 5x5 px, got {b.tolist()}")
-    H, W = img.shape[:2]
-    if not (b[0] < W - 4 and b[1] < H - 4 and b[0] + b[2] > 4 and b[1] + b[3] > 4):
-        raise InputError(f"`bbox` [x, y, w, h] must overlap the {W}x{H} image by 5x5 px at least, got {b.tolist()}")
+    b = check_box(bbox, img)
     x0, y0, w, h = b
     nothing = GlassEvidence(np.full((5, 2), np.nan), bbox=b, score=0.0)
     crop = _Crop(img, b)

@@ -28,14 +28,15 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ShapeError
+from ..errors import DTypeError, InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_matrix, as_options, as_scalar, unit_float
+from ..validate import as_array, as_image, as_int, as_matrix, as_options, as_scalar, unit_float
 from .evidence import GlassEvidence
 
 #: SPILL's crop: the network's input side (px) and the padding on each side (share of the box).
@@ -52,7 +53,7 @@ class OnnxKeypointOptions:
     mean, std : (float, float, float)
         Per-channel normalization of RGB in [0, 1]: ImageNet's, which the usual backbones expect.
     min_peak : float
-        Smallest heatmap peak for a keypoint to count as present (0.1).
+        Smallest heatmap peak for a keypoint to count as present (0.1; >= 0).
     threads : int
         onnxruntime's intra-op threads (1: one core; 0: its choice).
     """
@@ -64,13 +65,16 @@ class OnnxKeypointOptions:
 
     def __post_init__(self):
         for name in ("mean", "std"):
-            v = tuple(float(x) for x in getattr(self, name))
-            if len(v) != 3 or not all(np.isfinite(v)):
-                raise InputError(f"`{name}` must be 3 finite numbers (R, G, B), got {getattr(self, name)}")
+            raw = getattr(self, name)
+            if isinstance(raw, (str, bytes)) or not (isinstance(raw, Sequence) or (isinstance(raw, np.ndarray) and raw.ndim == 1)):
+                raise DTypeError(f"`{name}` must be 3 finite numbers (R, G, B), got {raw!r}")
+            if len(raw) != 3:
+                raise ShapeError(f"`{name}` must be 3 finite numbers (R, G, B), got {len(raw)}: {raw!r}")
+            v = tuple(as_scalar(f"{name}[{i}]", x) for i, x in enumerate(raw))
             object.__setattr__(self, name, v)
         if min(self.std) <= 0:
             raise InputError(f"`std` must be positive, got {self.std}")
-        object.__setattr__(self, "min_peak", as_scalar("min_peak", self.min_peak))
+        object.__setattr__(self, "min_peak", as_scalar("min_peak", self.min_peak, nonnegative=True))
         object.__setattr__(self, "threads", as_int("threads", self.threads, minimum=0))
 
 
@@ -117,16 +121,30 @@ def _refine(hm, i, j):
 def decode_heatmaps(heatmaps, bbox, min_peak: float = OnnxKeypointOptions.min_peak):
     """Keypoints ``(5, 2)`` (image pixels, NaN missing) and peaks ``(5,)`` from ``(5, Hm, Wm)`` heatmaps.
 
+    Raises
+    ------
+    ShapeError
+        ``heatmaps`` is not ``(5, Hm, Wm)`` with ``Hm, Wm >= 1``.
+    InputError
+        ``heatmaps`` holds a NaN or an infinity, or ``min_peak`` is negative.
+
     Examples
     --------
     >>> hm = np.zeros((5, 64, 64)); hm[:, 32, 16] = 1.0
     >>> kp, peak = decode_heatmaps(hm, [0.0, 0.0, 256.0 / 1.5, 256.0 / 1.5])
     >>> kp[0].round(3).tolist(), float(peak[0])
     ([22.833, 86.833], 1.0)
+    >>> decode_heatmaps(np.zeros((5, 0, 0)), [0.0, 0.0, 10.0, 10.0])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.ShapeError: `heatmaps` must be (5, Hm, Wm) with Hm, Wm >= 1, got (5, 0, 0)
     """
-    hm = np.asarray(heatmaps, dtype=np.float64)
-    if hm.ndim != 3 or hm.shape[0] != 5:
-        raise ShapeError(f"`heatmaps` must be (5, Hm, Wm), got {hm.shape}")
+    hm = as_array("heatmaps", heatmaps, "a (5, Hm, Wm) float array").astype(np.float64)
+    if hm.ndim != 3 or hm.shape[0] != 5 or 0 in hm.shape:
+        raise ShapeError(f"`heatmaps` must be (5, Hm, Wm) with Hm, Wm >= 1, got {hm.shape}")
+    if not np.all(np.isfinite(hm)):
+        raise InputError(f"`heatmaps` must be finite, got {int(np.sum(~np.isfinite(hm)))} NaN or infinite values")
+    min_peak = as_scalar("min_peak", min_peak, nonnegative=True)
     _, H, W = hm.shape
     kp = np.full((5, 2), np.nan)
     peaks = np.zeros(5)
@@ -189,6 +207,7 @@ class OnnxKeypointModel:
         if len(shape) != 4 or tuple(shape[1:]) != (3, CROP_SIZE, CROP_SIZE):
             raise ShapeError(f"`path` {self.path}: the input must be (1, 3, {CROP_SIZE}, {CROP_SIZE}), got {shape}")
         self._input_name = inp.name
+        self._output_name = self._session.get_outputs()[0].name
 
     def crop(self, image, bbox) -> np.ndarray:
         """The network's input ``(1, 3, 256, 256)`` float32 for the glass in ``bbox``."""
@@ -206,16 +225,23 @@ class OnnxKeypointModel:
         """The network's five heatmaps ``(5, Hm, Wm)`` for the glass in ``bbox``."""
         out = self._session.run(None, {self._input_name: self.crop(image, bbox)})[0]
         out = np.asarray(out)
-        if out.ndim != 4 or out.shape[:2] != (1, 5):
-            raise ShapeError(f"`path` {self.path}: the output must be (1, 5, Hm, Wm) heatmaps, got {out.shape}")
+        where = f"`path` {self.path}: the output `{self._output_name}`"
+        if out.ndim != 4 or out.shape[:2] != (1, 5) or 0 in out.shape:
+            raise ShapeError(f"{where} must be (1, 5, Hm, Wm) heatmaps with Hm, Wm >= 1, got {out.shape}")
+        if not np.all(np.isfinite(out)):
+            raise InputError(f"{where} must be finite heatmaps, got {int(np.sum(~np.isfinite(out)))} NaN or infinite values")
         return out[0]
 
     def predict(self, image, bbox) -> GlassEvidence:
         """The five keypoints of the glass in ``bbox`` (``[x, y, w, h]``), as `GlassEvidence`.
 
         ``score`` is the mean of the four glass keypoints' peaks, clipped to [0, 1]; no outline
-        points (the network gives keypoints only).
+        points (the network gives keypoints only). The box must be 5x5 px at least and overlap
+        the image by as much, as `detect_keypoints` requires.
         """
-        b = as_matrix("bbox", bbox, (4,))
-        kp, peaks = decode_heatmaps(self.heatmaps(image, b), b, self.options.min_peak)
+        from .keypoints import check_box
+
+        img = as_image("image", image)
+        b = check_box(bbox, img)
+        kp, peaks = decode_heatmaps(self.heatmaps(img, b), b, self.options.min_peak)
         return GlassEvidence(kp, bbox=b, score=float(np.clip(peaks[:4].mean(), 0.0, 1.0)))

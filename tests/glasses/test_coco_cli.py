@@ -12,7 +12,7 @@ from geolevel import Camera
 from geolevel.camera import save_camera
 from geolevel.cli import glasses_cmds
 from geolevel.dataset.files import write_rgb
-from geolevel.errors import DatasetError, MissingFileError
+from geolevel.errors import DatasetError, InputError, MissingFileError, ShapeError
 from geolevel.glasses import detect_keypoints, estimate_glass, read_glasses_in_the_wild, score_keypoints
 from geolevel.glasses.lifting import glass_keypoints, glass_pose
 from geolevel.glasses.model import outline_points
@@ -45,6 +45,85 @@ def test_coco_errors(tmp_path):
     _coco(tmp_path, ["a", "b"], [0] * 6)
     with pytest.raises(DatasetError, match="lacks keypoints"):
         read_glasses_in_the_wild(tmp_path, "val")
+
+
+def _valid_coco():
+    cat = {"id": 1, "name": "glass", "keypoints": ["top-left", "top-right", "top-front", "bottom-front", "fluid-level"]}
+    ann = {"id": 7, "image_id": 3, "category_id": 1, "keypoints": [10, 20, 2, 90, 20, 2, 50, 30, 2, 50, 200, 2, 0, 0, 0]}
+    return {"images": [{"id": 3, "file_name": "a.png"}], "annotations": [ann], "categories": [cat]}
+
+
+def _set(field, value):
+    """A change to `_valid_coco`'s data: ``field`` is a path of keys and indices; `_DELETE` removes it."""
+    def change(data):
+        obj = data
+        for key in field[:-1]:
+            obj = obj[key]
+        if value is _DELETE:
+            del obj[field[-1]]
+        else:
+            obj[field[-1]] = value
+    return change
+
+
+_DELETE = object()
+_FIVE = ["top-left", "top-right", "top-front", "bottom-front", "fluid-level"]
+
+
+@pytest.mark.parametrize("change, match", [
+    (_set(["categories"], {"id": 1}), r"`categories` must be a list, got dict"),
+    (_set(["categories"], ["glass"]), r"categories\[0\] must be an object, got str 'glass'"),
+    (_set(["categories", 0, "id"], _DELETE), r"categories\[0\] lacks `id`"),
+    (_set(["categories", 0, "id"], [1]), r"categories\[0\]\.id must be an integer, got \[1\]"),
+    (_set(["categories", 0, "keypoints"], None), r"categories\[0\]\.keypoints must be a list of names, got None"),
+    (_set(["categories", 0, "keypoints"], [*_FIVE, "top_left"]), r"categories\[0\] \(id 1\) names keypoints \['top_left'\] more than once"),
+    (_set(["images"], None), r"`images` must be a list, got NoneType"),
+    (_set(["images", 0, "id"], _DELETE), r"images\[0\] lacks `id`"),
+    (_set(["images", 0, "file_name"], _DELETE), r"images\[0\] lacks `file_name`"),
+    (_set(["images", 0, "file_name"], 5), r"images\[0\]\.file_name must be a file name \(a string\), got 5"),
+    (lambda data: data["images"].append({"id": 3, "file_name": "b.png"}), r"images\[1\] repeats id 3"),
+    (_set(["annotations", 0], 5), r"annotations\[0\] must be an object, got int 5"),
+    (_set(["annotations", 0, "id"], "x7"), r"annotations\[0\]\.id must be an integer, got 'x7'"),
+    (_set(["annotations", 0, "id"], 7.5), r"annotations\[0\]\.id must be an integer, got 7\.5"),
+    (_set(["annotations", 0, "image_id"], 4), r"annotations\[0\] \(id 7\): unknown image 4"),
+    (_set(["annotations", 0, "category_id"], [1]), r"annotations\[0\] \(id 7\): unknown category \[1\]"),
+    (_set(["annotations", 0, "keypoints"], ["a"] * 15), r"annotations\[0\] \(id 7\): `keypoints` must be a flat list of x, y, v numbers, got 'a' at 0"),
+    (_set(["annotations", 0, "keypoints"], None), r"`keypoints` must be a flat list of x, y, v numbers, got NoneType"),
+    (_set(["annotations", 0, "keypoints"], [[10, 20, 2]] * 5), r"`keypoints` must be a flat list of x, y, v numbers, got \[10, 20, 2\] at 0"),
+    (_set(["annotations", 0, "keypoints", 0], float("inf")), r"`keypoints` of top_left must be finite where labelled \(v > 0\), got x, y, v = \[inf, 20\.0, 2\.0\]"),
+    (_set(["annotations", 0, "keypoints", 4], float("nan")), r"`keypoints` of top_right must be finite where labelled"),
+    (_set(["annotations", 0, "keypoints", 5], float("nan")), r"`keypoints` of top_right must be finite where labelled"),
+])
+def test_coco_malformed_fields_name_the_file_and_the_field(tmp_path, change, match):
+    data = _valid_coco()
+    change(data)
+    (tmp_path / "val" / "images").mkdir(parents=True)
+    path = tmp_path / "val" / "images" / "annotations.json"
+    path.write_text(json.dumps(data))   # json writes inf and nan as Infinity and NaN, as a sloppy writer would
+    with pytest.raises(DatasetError, match=match) as err:
+        read_glasses_in_the_wild(tmp_path, "val")
+    assert str(path) in str(err.value)
+
+
+def test_coco_unlabelled_points_may_hold_anything_finite_or_not(tmp_path):
+    data = _valid_coco()
+    data["annotations"][0]["keypoints"][12:] = [float("nan"), float("nan"), 0]
+    (tmp_path / "val" / "images").mkdir(parents=True)
+    (tmp_path / "val" / "images" / "annotations.json").write_text(json.dumps(data))
+    (g,) = read_glasses_in_the_wild(tmp_path, "val")
+    assert g.annotation_id == 7 and g.file_name == "a.png"
+    assert np.isnan(g.keypoints[4]).all() and np.isfinite(g.keypoints[:4]).all()
+
+
+def test_score_keypoints_refuses_wrong_shapes_and_lengths():
+    kp = np.zeros((5, 2))
+    with pytest.raises(ShapeError, match=r"`predicted\[0\]` must be a \(5, 2\) array .* got \(4, 2\)"):
+        score_keypoints([np.zeros((4, 2))], [kp])
+    with pytest.raises(ShapeError, match=r"`truth\[1\]` must be a \(5, 2\) array .* got \(5, 3\)"):
+        score_keypoints([kp, kp], [kp, np.zeros((5, 3))])
+    with pytest.raises(InputError, match=r"`predicted` and `truth` must have the same length, got 1 and 2"):
+        score_keypoints([kp], [kp, kp])
+    assert score_keypoints([], [])["count"] == 0
 
 
 def _drawn_glass():

@@ -119,3 +119,63 @@ def test_a_missing_onnxruntime_names_the_extra(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "onnxruntime", None)  # import onnxruntime now raises ImportError
     with pytest.raises(OptionalDependencyError, match=r"geolevel\[onnx\]"):
         OnnxKeypointModel(tmp_path / "x.onnx")
+
+
+def test_empty_or_non_finite_heatmaps_are_refused_naming_the_output(tmp_path):
+    img = np.zeros((480, 640, 3), np.uint8)
+    bbox = [200.0, 100.0, 120.0, 240.0]
+    (tmp_path / "empty").mkdir()
+    empty = OnnxKeypointModel(_constant_model(tmp_path / "empty", np.zeros((5, 0, 0))))
+    with pytest.raises(ShapeError, match=r"kp\.onnx: the output `heatmaps` must be \(1, 5, Hm, Wm\) heatmaps with Hm, Wm >= 1, got \(1, 5, 0, 0\)"):
+        empty.predict(img, bbox)
+    hm = np.zeros((5, 8, 8))
+    hm[:, 4, 4] = 1.0
+    hm[2, 0, 0] = np.nan
+    (tmp_path / "nan").mkdir()
+    nan = OnnxKeypointModel(_constant_model(tmp_path / "nan", hm))
+    with pytest.raises(InputError, match=r"kp\.onnx: the output `heatmaps` must be finite heatmaps, got 1 NaN or infinite values"):
+        nan.predict(img, bbox)
+    with pytest.raises(ShapeError, match=r"`heatmaps` must be \(5, Hm, Wm\) with Hm, Wm >= 1, got \(5, 0, 0\)"):
+        decode_heatmaps(np.zeros((5, 0, 0)), bbox)
+    with pytest.raises(ShapeError, match=r"got \(5, 3, 0\)"):
+        decode_heatmaps(np.zeros((5, 3, 0)), bbox)
+    with pytest.raises(InputError, match=r"`heatmaps` must be finite, got 320 NaN or infinite values"):
+        decode_heatmaps(np.full((5, 8, 8), np.nan), bbox)
+    hm[2, 0, 0] = np.inf
+    with pytest.raises(InputError, match=r"`heatmaps` must be finite, got 1 NaN"):
+        decode_heatmaps(hm, bbox)
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"mean": ("a", "b", "c")}, DTypeError, r"`mean\[0\]` must be a real number, got str 'a'"),
+    ({"mean": 5}, DTypeError, r"`mean` must be 3 finite numbers \(R, G, B\), got 5"),
+    ({"std": "abc"}, DTypeError, r"`std` must be 3 finite numbers \(R, G, B\), got 'abc'"),
+    ({"mean": (0.5, 0.5)}, ShapeError, r"`mean` must be 3 finite numbers \(R, G, B\), got 2"),
+    ({"std": (0.2, np.nan, 0.2)}, InputError, r"`std\[1\]` must be finite, got nan"),
+    ({"min_peak": -1}, InputError, r"`min_peak` must be >= 0, got -1\.0"),
+    ({"min_peak": "0.1"}, DTypeError, r"`min_peak` must be a real number"),
+])
+def test_options_refuse_bad_values_naming_the_option(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        OnnxKeypointOptions(**kwargs)
+
+
+def test_options_take_arrays_and_a_zero_min_peak():
+    opt = OnnxKeypointOptions(mean=np.array([0.5, 0.5, 0.5]), std=[1, 1, 1], min_peak=0)
+    assert opt.mean == (0.5, 0.5, 0.5) and opt.std == (1.0, 1.0, 1.0) and opt.min_peak == 0.0
+    with pytest.raises(InputError, match=r"`min_peak` must be >= 0, got -1\.0"):
+        decode_heatmaps(np.zeros((5, 8, 8)), [0, 0, 10, 10], min_peak=-1)
+
+
+def test_predict_refuses_a_box_off_the_image(tmp_path):
+    hm = np.zeros((5, 8, 8))
+    hm[:, 4, 4] = 1.0
+    model = OnnxKeypointModel(_constant_model(tmp_path, hm))
+    img = np.zeros((480, 640, 3), np.uint8)
+    with pytest.raises(InputError, match=r"`bbox` \[x, y, w, h\] must overlap the 640x480 image by 5x5 px at least, got \[5000\.0, 5000\.0, 100\.0, 100\.0\]"):
+        model.predict(img, [5000, 5000, 100, 100])
+    with pytest.raises(InputError, match=r"`bbox` must be at least 5x5 px, got \[10\.0, 10\.0, 2\.0, 2\.0\]"):
+        model.predict(img, [10, 10, 2, 2])
+    # A box partly outside the image is the contract's (the outside is black): it is decoded.
+    ev = model.predict(img, [-50.0, -50.0, 100.0, 100.0])
+    assert np.isfinite(ev.keypoints).all() and ev.score == pytest.approx(1.0)
