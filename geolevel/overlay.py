@@ -28,8 +28,17 @@ def draw_polyline(image, xy, color, thickness: int = 1, closed: bool = False):
     xy = np.asarray(xy, dtype=np.float64)
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     if len(xy) >= 2:
-        pts = np.round(xy * 16).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(out, [pts], closed, color, thickness, lineType=cv2.LINE_AA, shift=4)
+        # Segment by segment, each clipped to the image and a margin first (a segment as a
+        # two-point polygon): points far out cannot overflow the fixed-point cast.
+        from .projection import clip_polygon
+
+        pad = thickness + 2.0
+        win = (-pad, -pad, out.shape[1] + pad, out.shape[0] + pad)
+        ends = np.concatenate([xy, xy[:1]]) if closed else xy
+        segs = [clip_polygon(ends[k:k + 2], win) for k in range(len(ends) - 1)]
+        pts = [np.round(sg[:2] * 16).astype(np.int32).reshape(-1, 1, 2) for sg in segs if len(sg) >= 2]
+        if pts:
+            cv2.polylines(out, pts, False, color, thickness, lineType=cv2.LINE_AA, shift=4)
     return out
 
 

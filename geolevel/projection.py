@@ -209,3 +209,39 @@ def through_wall(camera: Camera, camera_from_container, container: Container, xy
     # meets the wall (or the bottom) where it leaves: `RayHits.points` is the first ahead.
     out[idx[inner.hit]] = inner.points[inner.hit]
     return out
+
+
+def clip_polygon(xy, box) -> np.ndarray:
+    """The part of a polygon inside the rectangle ``box`` = ``(x0, y0, x1, y1)`` (pixels), as a polygon.
+
+    Sutherland-Hodgman against the four sides: exact for any polygon against a convex window, so
+    a polygon reaching far outside the image (an occluder's outline from a pose far off, a
+    prediction in other units) rasterises inside the window as it would whole, without its
+    coordinates overflowing a fixed-point cast. ``(0, 2)`` when nothing is inside.
+
+    Examples
+    --------
+    >>> clip_polygon([[-1e12, 0.0], [5.0, 0.0], [5.0, 4.0]], (0, 0, 10, 10)).round(6).tolist()
+    [[0.0, 0.0], [5.0, 0.0], [5.0, 4.0], [0.0, 4.0]]
+    >>> clip_polygon([[20.0, 20.0], [30.0, 20.0], [30.0, 30.0]], (0, 0, 10, 10)).shape
+    (0, 2)
+    """
+    p = as_points("xy", xy, 2)
+    x0, y0, x1, y1 = (float(v) for v in box)
+    # Each side as (axis, bound, keep the side where coordinate >= bound (+1) or <= bound (-1)).
+    for axis, bound, sign in ((0, x0, 1.0), (0, x1, -1.0), (1, y0, 1.0), (1, y1, -1.0)):
+        if len(p) == 0:
+            break
+        d = sign * (p[:, axis] - bound)  # >= 0 inside
+        q, dq = np.roll(p, -1, axis=0), np.roll(d, -1)
+        inside, nxt_in = d >= 0, dq >= 0
+        cross = inside != nxt_in
+        t = np.where(cross, d / np.where(cross, d - dq, 1.0), 0.0)
+        hit = p + t[:, None] * (q - p)
+        # Per edge p -> q: keep p if inside; add the crossing if the edge crosses the side.
+        out = np.empty((2 * len(p), 2))
+        keep = np.zeros(2 * len(p), dtype=bool)
+        out[0::2], keep[0::2] = p, inside
+        out[1::2], keep[1::2] = hit, cross
+        p = out[keep]
+    return p.reshape(-1, 2)

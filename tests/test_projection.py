@@ -96,3 +96,26 @@ def test_through_wall_the_opening_is_air_and_misses_are_nan():
     away = np.array([[5.0, 5.0]])
     assert np.all(np.isnan(through_wall(CAM, T, BEAKER, away, 1.5)))
     assert through_wall(CAM, T, BEAKER, np.zeros((0, 2)), 1.5).shape == (0, 3)
+
+
+def test_a_clipped_polygon_rasterises_as_the_whole_one_inside_the_window():
+    import cv2
+
+    from geolevel.projection import clip_polygon
+
+    def raster(p, shape=(80, 100)):
+        m = np.zeros(shape, np.uint8)
+        if len(p) >= 3:
+            cv2.fillPoly(m, [np.round(p * 16).astype(np.int32).reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=4)
+        return m
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        pts = rng.uniform(-150, 250, size=(8, 2)).astype(np.float32)   # reaching well past a 100x80 canvas
+        poly = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+        whole, part = raster(poly), raster(clip_polygon(poly, (-1.0, -1.0, 101.0, 81.0)))
+        # The same pixels but where an edge passes: its raster depends on where the edge ends.
+        edges = np.zeros_like(whole)
+        cv2.polylines(edges, [np.round(poly * 16).astype(np.int32).reshape(-1, 1, 2)], True, 1, thickness=3, shift=4)
+        assert not np.any((whole != part) & (edges == 0))
+        assert abs(int(whole.sum()) - int(part.sum())) <= 0.05 * max(whole.sum(), 1) + 50

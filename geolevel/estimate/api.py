@@ -29,7 +29,7 @@ from ..physics import wall_ior
 from ..projection import through_wall
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_bool, as_direction, as_image, as_options, as_points
+from ..validate import as_bool, as_direction, as_image, as_options, as_points, as_scalar
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
@@ -175,8 +175,7 @@ def _prepare_level(camera, container, camera_from_container, up_in_camera, optio
     up_in = T[:3, :3].T @ up_c
     hmax = container.max_height(up_in)
     if hmax <= 0:
-        tilt = float(np.degrees(np.arccos(np.clip(up_in[2] / max(np.linalg.norm(up_in), 1e-12), -1.0, 1.0))))
-        return failure(R.NO_EDGE, f"the container cannot hold liquid in this orientation: up is {tilt:.0f} degrees from its axis, "
+        return failure(R.NO_EDGE, f"the container cannot hold liquid in this orientation: up is {_tilt_deg(up_in):.0f} degrees from its axis, "
                                   "its opening at its lowest point (is `up_in_camera` right?)")
     # The rim and the bottom are edges of the container itself: no evidence of the liquid.
     keep = (~structure_mask(camera, T, container, reg.box, opt.structure_px)).astype(np.float32) if opt.structure_px > 0 else None
@@ -260,6 +259,10 @@ def read_level(image, prepared) -> LevelEstimate:
         (heights >= opt.height_range[0] - 0.5 * opt.height_step) & (heights <= opt.height_range[1] + 0.5 * opt.height_step))
     usable = (n >= opt.min_points) & interior
     if not np.any(usable & in_range):
+        if not np.any(interior):
+            return failure(R.NO_EDGE, f"`end_margin` {opt.end_margin * 1e3:g} mm and `top_margin` {opt.top_margin * 1e3:g} mm, "
+                                      f"with levels every {opt.height_step * 1e3:g} mm (`height_step`), leave no level to "
+                                      f"search in this container (0-{hmax * 1e3:.1f} mm)")
         if opt.height_range is not None and not np.any(interior & in_range):
             return failure(R.NO_EDGE, f"`height_range` {opt.height_range[0] * 1e3:.1f}-{opt.height_range[1] * 1e3:.1f} mm "
                                       f"leaves no level to search in this container (0-{hmax * 1e3:.1f} mm)")
@@ -448,6 +451,12 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     1.3 mm below where the light came from. ``False`` takes straight rays to where they enter
     the cavity, as DTLD's released code does (through the opening: its plane, the brim).
 
+    Raises
+    ------
+    InputError
+        ``up_in_camera`` turns the container so that it holds no liquid, or ``meniscus`` is
+        negative or not below the brim.
+
     Examples
     --------
     >>> from geolevel.container import cylinder
@@ -462,12 +471,27 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     >>> round(level_from_line(cam, T, c, front) * 1e3, 2), round(level_from_line(cam, T, c, front, refraction=False) * 1e3, 2)
     (39.96, 38.28)
     """
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    if not isinstance(container, Container):
+        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
     T = as_rigid("camera_from_container", camera_from_container)
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     up_in = T[:3, :3].T @ up_c
-    return _line_level(camera, T, container, xy, up_in, container.max_height(up_in), meniscus,
-                       as_bool("refraction", refraction))
+    hmax = container.max_height(up_in)
+    if hmax <= 0:
+        raise InputError(f"`up_in_camera` is {_tilt_deg(up_in):.0f} degrees from the container's axis: in this orientation it "
+                         "holds no liquid (its opening at its lowest point)")
+    men = as_scalar("meniscus", meniscus, nonnegative=True)
+    if men >= hmax:
+        raise InputError(f"`meniscus` {men * 1e3:.4g} mm is not below the brim ({hmax * 1e3:.1f} mm; m in the library)")
+    return _line_level(camera, T, container, xy, up_in, hmax, men, as_bool("refraction", refraction))
+
+
+def _tilt_deg(up_in) -> float:
+    """Angle (degrees) of ``up_in`` (container frame) from the container's axis."""
+    return float(np.degrees(np.arccos(np.clip(up_in[2] / max(np.linalg.norm(up_in), 1e-12), -1.0, 1.0))))
 
 
 def _line_level(camera, T, container, xy, up_in, hmax, meniscus, refraction=True):
@@ -523,6 +547,8 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
     items = check_placements(placements)
     return _by_depth(items, _outlines(camera, items))
 
@@ -565,6 +591,8 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
     image with ``[read_level(image, p) for p in prepared]``.
     """
+    if not isinstance(camera, Camera):
+        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
     items = check_placements(placements)
     outlines = _outlines(camera, items)
     return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)

@@ -15,6 +15,9 @@ MIN_BEZIER_SEARCH_PX = 0.5
 #: Widest `BezierOptions.search_px`: a wider band reaches the rim and bottom edges, and its cost
 #: (samples per curve point) grows with it.
 MAX_BEZIER_SEARCH_PX = 50.0
+#: Finest grid step (m) of level hypotheses: 10 um, a hundredth of a millimetre, below what any
+#: camera resolves; a finer one only costs memory and time (1 nm asked for 44 GB).
+MIN_HEIGHT_STEP = 1e-5
 
 
 @dataclass(frozen=True)
@@ -59,9 +62,10 @@ class EstimatorOptions:
     Attributes
     ----------
     height_step : float
-        Grid step (m) of the coarse level hypotheses (1 mm).
+        Grid step (m) of the coarse level hypotheses (1 mm); at least `MIN_HEIGHT_STEP`.
     fine_step : float
-        Grid step (m) of the fine pass around the coarse peak (0.1 mm); with ``subpixel``.
+        Grid step (m) of the fine pass around the coarse peak (0.1 mm); with ``subpixel``. At
+        least `MIN_HEIGHT_STEP`, at most ``height_step``.
     generators : int
         Points around the wall per hypothesis (64).
     rectify : bool
@@ -160,7 +164,12 @@ class EstimatorOptions:
         if not isinstance(self.bezier, BezierOptions):
             raise DTypeError(f"`bezier` must be a BezierOptions, got {type(self.bezier).__name__}")
         for name in ("height_step", "fine_step"):
-            as_scalar(name, getattr(self, name), positive=True)
+            if not as_scalar(name, getattr(self, name), positive=True) >= MIN_HEIGHT_STEP:
+                raise InputError(f"`{name}` must be at least {MIN_HEIGHT_STEP * 1e3:g} mm (m in the library: 1e-3 for 1 mm), "
+                                 f"got {getattr(self, name)!r}")
+        if self.fine_step > self.height_step:
+            # The fine pass spans one coarse step each side of the peak: a coarser step lands on its ends.
+            raise InputError(f"`fine_step` ({self.fine_step:g} m) must be at most `height_step` ({self.height_step:g} m)")
         if not 8 <= as_int("generators", self.generators) <= 2048:
             raise InputError(f"`generators` must be 8 to 2048, got {self.generators}")
         for name in ("rectify", "subpixel", "refraction", "meniscus", "both_halves"):
@@ -172,7 +181,9 @@ class EstimatorOptions:
         if as_scalar("structure_px", self.structure_px, nonnegative=True) > MAX_STRUCTURE_PX:
             raise InputError(f"`structure_px` must be at most {MAX_STRUCTURE_PX:g} px (a band that wide hides the container), "
                              f"got {self.structure_px}")
-        as_int("min_points", self.min_points, minimum=1)
+        if as_int("min_points", self.min_points, minimum=1) > self.generators:
+            raise InputError(f"`min_points` ({self.min_points}) must be at most `generators` ({self.generators}), "
+                             "the points each level's line has")
         if not 0 <= as_scalar("region_weight", self.region_weight) <= 1:
             raise InputError(f"`region_weight` must be in [0, 1], got {self.region_weight}")
         if self.height_range is not None:

@@ -386,3 +386,50 @@ def test_level_from_line_bad_refraction_flag_and_too_few_points():
     with pytest.raises(DTypeError, match="`refraction`"):
         level_from_line(CAM, T, c, line, refraction="yes")
     assert level_from_line(CAM, T, c, np.array([[5.0, 5.0]] * 6)) is None  # rays that miss the container
+
+
+def test_level_from_line_refuses_what_holds_no_level():
+    from geolevel.estimate import level_from_line
+
+    c, T = _beaker("glass"), _pose(30.0)
+    line = np.array([[300.0, 300.0], [320.0, 301.0], [340.0, 300.0], [360.0, 299.0]])
+    with pytest.raises(InputError, match="180 degrees from the container's axis: in this orientation it holds no liquid"):
+        level_from_line(CAM, T, c, line, up_in_camera=-T[:3, 2])   # upside down: it was read as 0 mm
+    for bad, err, match in [(float("nan"), InputError, "`meniscus` must be finite"), (-1e-3, InputError, "`meniscus` must be >= 0"),
+                            (2.0, InputError, r"`meniscus` 2000 mm is not below the brim \(92.0 mm"),
+                            ("1", DTypeError, "`meniscus` must be a real number")]:
+        with pytest.raises(err, match=match):
+            level_from_line(CAM, T, c, line, meniscus=bad)
+    with pytest.raises(DTypeError, match="`camera` must be a geolevel Camera, got str"):
+        level_from_line("cam", T, c, line)
+    with pytest.raises(DTypeError, match="`container` must be a geolevel Container, got str"):
+        level_from_line(CAM, T, "beaker-250ml", line)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"height_step": 1e-9}, r"`height_step` must be at least 0.01 mm \(m in the library"),
+    ({"fine_step": 1e-9}, "`fine_step` must be at least 0.01 mm"),
+    ({"fine_step": 2e-3}, r"`fine_step` \(0.002 m\) must be at most `height_step` \(0.001 m\)"),
+    ({"min_points": 100}, r"`min_points` \(100\) must be at most `generators` \(64\)"),
+])
+def test_steps_and_counts_that_cannot_work_are_refused(kw, match):
+    with pytest.raises(InputError, match=match):
+        EstimatorOptions(**kw)
+
+
+def test_margins_that_leave_no_level_say_so():
+    est = estimate_level(np.full((480, 640, 3), 128, np.uint8), CAM, _beaker(), _pose(), options=EstimatorOptions(end_margin=0.2))
+    assert est.status == "no_edge"   # it said "occluded"
+    assert "`end_margin` 200 mm and `top_margin` 1.5 mm, with levels every 1 mm (`height_step`), leave no level" in est.reason
+
+
+def test_estimate_levels_checks_the_camera_first():
+    with pytest.raises(DTypeError, match="`camera` must be a geolevel Camera, got str"):
+        estimate_levels(np.zeros((480, 640, 3), np.uint8), "cam", [(_beaker(), _pose())])
+
+
+def test_an_occluder_far_outside_the_image_still_hides_what_it_covers():
+    from geolevel.estimate import prepare_level
+
+    big = np.array([[-3e8, -3e8], [3e8, -3e8], [3e8, 3e8], [-3e8, 3e8]])   # past int32 once in 1/16 px
+    assert prepare_level(CAM, _beaker(), _pose(), occluders=[big]).status == "occluded"
