@@ -40,7 +40,7 @@ from ..errors import GeometryError, InputError, MissingFileError
 from ..tolerances import FLAT_TOL_FRACTION, HORIZONTAL_NZ, MESH_WELD_M, RAY_T_MIN_M
 from ..validate import as_scalar, choice
 from .model import Container
-from .spec import from_mesh
+from .spec import _check_size, _extra, _name, from_mesh
 
 #: Metres per unit of a CAD file.
 UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
@@ -409,7 +409,14 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
     Raises
     ------
     InputError
-        Both or neither of ``inner_path`` and ``wall``; ``bottom`` without ``wall``.
+        Both or neither of ``inner_path`` and ``wall``; ``bottom`` without ``wall``; a bad ``name``.
+    DTypeError
+        An ``extra`` that is not a dict.
+    GeometryError
+        A mesh larger than `~geolevel.container.spec.MAX_DIMENSION_M` along an axis once read in
+        ``unit`` (a file in mm read as m?), and the errors of `load_mesh`, `derive_cavity` and
+        `~geolevel.container.spec.from_mesh`. ``name``, ``extra`` and the sizes are checked before
+        the cavity is derived.
 
     Examples
     --------
@@ -419,16 +426,25 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
     >>> jar = container_from_cad("jar", path, "mm", wall=0.002, bottom=0.003, pitch=0.002)
     >>> jar.kind, round(jar.height, 6), round(jar.max_height(), 4)
     ('mesh', 0.06, 0.057)
+    >>> container_from_cad("jar", path, "m", wall=0.002)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.GeometryError: 'jar': the outer mesh (.../jar.stl) is 60 m along x, more than 3 m: the file was read in `unit` 'm': is it in a smaller unit?
     """
+    name = _name(name)
+    extra = _extra(name, extra, "mesh")
     if (inner_path is None) == (wall is None):
         raise InputError("give exactly one of `inner_path` (a cavity mesh) and `wall` (to derive the cavity)")
     if bottom is not None and wall is None:
         raise InputError("`bottom` derives the cavity with `wall`; it cannot go with `inner_path`")
+    in_unit = f"the file was read in `unit` {unit!r}: is it in a smaller unit?"
     vo, fo = load_mesh(outer_path, unit)
+    _check_size(name, "outer", vo, fo, str(outer_path), in_unit)  # before the cavity is derived
     T = container_from_mesh_frame(vo, axis)
     vo, fo = to_container_frame(vo, fo, container_from_mesh=T)
     if inner_path is not None:
         vi, fi = load_mesh(inner_path, unit)
+        _check_size(name, "inner", vi, fi, str(inner_path), in_unit)
         vi, fi = to_container_frame(vi, fi, container_from_mesh=T)
         source = f"{outer_path}, {inner_path}"
         c = from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
@@ -440,11 +456,12 @@ def container_from_cad(name, outer_path, unit="mm", *, inner_path=None, wall=Non
         return replace(c, spec={**c.spec, "wall": round(w * MM_PER_M, 3)})
     else:
         vi, fi = derive_cavity(vo, fo, wall, bottom, pitch=pitch, source=str(outer_path))
-        source = f"{outer_path}, cavity derived"
         # The wall the cavity was derived with: the estimator moves the contact line seen
         # through it (`Container.wall_thickness`), as for a parametric entry.
-        extra = {"wall": round(float(wall) * MM_PER_M, 6), **(extra or {})}
-    return from_mesh(name, vo, fo, vi, fi, extra=extra, source=source)
+        extra = {"wall": round(float(wall) * MM_PER_M, 6), **extra}
+    return from_mesh(name, vo, fo, vi, fi, extra=extra, source=str(outer_path),
+                     _inner=f"the cavity derived with `wall` {float(wall) * MM_PER_M:g} mm",
+                     _hint="a `wall` thin for the voxels of `pitch`? give a finer `pitch`")
 
 
 #: Cavity faces of the side wall whose outward normal is within this of horizontal count in

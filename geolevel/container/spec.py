@@ -6,7 +6,9 @@ An entry is a JSON object of the dataset format (`../shared/docs/dataset-format.
      "wall": 1.5, "bottom": 2, "material": "glass", "capacity_ml": 250}
 
 Lengths in entries are millimetres; the builders below take metres. Other fields (``source``,
-``description``...) are kept and written back unchanged.
+``description``...) are kept and written back unchanged, but for two that are checked:
+``capacity_ml`` (the maker's nominal capacity, a number > 0) and ``closed`` (true for a closed
+box, see `box`; no other kind has it).
 
 An entry may carry its upright height-to-volume table (`volume_table_entry`)::
 
@@ -45,7 +47,7 @@ from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, GeometryError, InputError, MissingFileError, ShapeError
 from ..tolerances import RIGID_ATOL, VOLUME_TABLE_RTOL
 from ..transforms import as_rigid
-from ..validate import as_array, as_points, as_scalar
+from ..validate import as_array, as_bool, as_points, as_scalar
 from .model import UPRIGHT, Container
 from .solids import BoxSolid, FrustumSolid, MeshSolid
 
@@ -68,9 +70,13 @@ FIELDS = {
 }
 
 
-#: Largest dimension (m) of a parametric container: a 200 L drum is 0.9 m tall; a length in mm
-#: passed as metres (35 for a 35 mm radius) is ten times over it.
+#: Largest dimension (m) of a container, parametric or mesh: a 200 L drum is 0.9 m tall; a length
+#: in mm passed as metres (35 for a 35 mm radius) is ten times over it.
 MAX_DIMENSION_M = 3.0
+
+#: Least volume of a mesh container's glass (outer minus cavity) as a fraction of the outer
+#: volume: a 1 mm steel wall is 0.8 % of a 200 L drum; a cavity that is the outer mesh is 0.
+MIN_WALL_VOLUME_FRACTION = 1e-3
 
 
 def _name(name) -> str:
@@ -79,13 +85,23 @@ def _name(name) -> str:
     return name
 
 
-def _extra(extra) -> dict:
-    """A copy of ``extra`` (the entry's other fields; None is none), which must be a mapping."""
+def _extra(name, extra, kind) -> dict:
+    """A copy of ``extra`` (the entry's other fields; None is none), which must be a mapping.
+
+    Its ``capacity_ml``, if given (not None), must be a number > 0; ``closed`` is for a box only.
+    """
     if extra is None:
         return {}
     if not isinstance(extra, Mapping):
         raise DTypeError(f"`extra` must be a dict of the entry's other fields, or None, got {type(extra).__name__} {extra!r}")
-    return dict(extra)
+    extra = dict(extra)
+    if extra.get("capacity_ml") is not None:
+        _positive(repr(name), "capacity_ml", extra["capacity_ml"])
+    closed = extra.get("closed", False)
+    if kind != "box" and (not isinstance(closed, (bool, np.bool_)) or closed):
+        whose = "a mesh's cavity says whether it is closed" if kind == "mesh" else f"a {kind} is open at the top"
+        raise GeometryError(f"{name!r}: `closed` is for a box (a T-flask body); {whose}, got `closed` {closed!r}")
+    return extra
 
 
 def _default_placement(height_m: float) -> np.ndarray:
@@ -126,7 +142,7 @@ def frustum(name, *, bottom_outer_radius, top_outer_radius, height, wall, bottom
     0.03799
     """
     name = _name(name)
-    extra = _extra(extra)
+    extra = _extra(name, extra, _kind)
     dims = {}
     fields = ("outer_radius", "height", "wall", "bottom") if _kind == "cylinder" else FIELDS["frustum"]
     vals = {"outer_radius": bottom_outer_radius, "bottom_outer_radius": bottom_outer_radius,
@@ -159,14 +175,29 @@ def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -
     its neck is small and is ignored) has a top wall of thickness ``wall`` and no opening, so it
     holds liquid lying flat as well as standing.
 
+    Raises
+    ------
+    GeometryError
+        A non-positive dimension, ``2 * wall`` not less than ``width`` or ``depth``, ``bottom``
+        (closed: ``bottom + wall``) not less than ``height``.
+    DTypeError
+        A ``closed`` that is not a bool.
+
     Examples
     --------
     >>> f = box("t25", width=0.06, depth=0.025, height=0.09, wall=0.0012, bottom=0.0015)
     >>> round(f.capacity() * 1e6, 2)
     115.21
+    >>> box("t25", width=0.06, depth=0.025, height=0.09, wall=0.0012, bottom=0.0015, closed="no")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `closed` must be a bool, got 'no'
     """
     name = _name(name)
-    extra = _extra(extra)
+    closed = as_bool("closed", closed)
+    extra = _extra(name, extra, "box")
+    if extra.get("closed", closed) != closed:
+        raise GeometryError(f"{name!r}: `extra` says `closed` {extra['closed']!r} but `closed` is {closed}")
     dims = {k: _metres(repr(name), k, v) for k, v in zip(FIELDS["box"], (width, depth, height, wall, bottom))}
     W, D, H, w, b = (dims[k] for k in FIELDS["box"])
     for key, size in (("width", W), ("depth", D)):
@@ -183,20 +214,38 @@ def box(name, *, width, depth, height, wall, bottom, closed=False, extra=None) -
     return Container(name, "box", outer, cavity, _spec_from(name, "box", dims, extra), _placement(name, extra, H))
 
 
-def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *, extra=None, source="mesh") -> Container:
+def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *, extra=None, source="mesh",
+              _inner="the inner mesh", _hint="is the cavity offset, or scaled too much?") -> Container:
     """A container from closed outer and inner (cavity) meshes in metres, container frame.
 
     Raises
     ------
     GeometryError
-        A mesh that is not watertight, inside out, or a cavity that sticks out of the outer mesh
-        (its bounds, or through its wall at one of up to 400 sampled cavity vertices, named);
-        faces that index no vertex.
+        A mesh that is not watertight, inside out, or larger than `MAX_DIMENSION_M` along an
+        axis (vertices in mm, not m?); a cavity that sticks out of the outer mesh (its bounds, or
+        through its wall at one of up to 400 sampled cavity vertices, named), or that leaves less
+        than `MIN_WALL_VOLUME_FRACTION` of the outer volume to the glass (the inner mesh is the
+        outer one?); faces that index no vertex.
     ShapeError, DTypeError, InputError
         Vertices not a finite ``(V, 3)`` array, faces not an ``(F, 3)`` integer array.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> ball = trimesh.creation.icosphere(radius=0.05)
+    >>> round(from_mesh("ball", ball.vertices, ball.faces, ball.vertices * 0.9, ball.faces).capacity() * 1e6, 1)
+    378.4
+    >>> from_mesh("ball", ball.vertices, ball.faces, ball.vertices, ball.faces)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.GeometryError: 'ball': the inner mesh (mesh) leaves no glass: ... is it the outer mesh?
+    >>> from_mesh("ball", ball.vertices * 100, ball.faces, ball.vertices * 90, ball.faces)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.GeometryError: 'ball': the outer mesh (mesh) is 10 m along x, more than 3 m: vertices are metres in the library (mm only in files)
     """
     name = _name(name)
-    extra = _extra(extra)
+    extra = _extra(name, extra, "mesh")
     import trimesh
 
     solids, meshes_ = [], []
@@ -204,6 +253,7 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
         v = as_points(f"{label}_vertices", v, 3)
         f = _faces(name, label, f, len(v), source)
         m = trimesh.Trimesh(v, f, process=True)
+        _check_size(name, label, m.vertices, m.faces, source, "vertices are metres in the library (mm only in files)")
         if not m.is_watertight:
             raise GeometryError(f"{name!r}: the {label} mesh ({source}) is not watertight (closed); close it before use")
         if not m.is_winding_consistent or m.volume <= 0:
@@ -215,12 +265,17 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
     lo_c, hi_c = cavity.vertices.min(axis=0), cavity.vertices.max(axis=0)
     tol = 1e-6
     if np.any(lo_c < lo_o - tol) or np.any(hi_c > hi_o + tol):
-        raise GeometryError(f"{name!r}: the inner mesh ({source}) extends outside the outer mesh's bounds")
+        raise GeometryError(f"{name!r}: {_inner} ({source}) extends outside the outer mesh's bounds ({_hint})")
     poke = _outside_point(outer, cavity, meshes_[1].vertex_normals)  # the cavity's normals only
     if poke is not None:
-        raise GeometryError(f"{name!r}: the inner mesh ({source}) pokes through the outer mesh near "
+        raise GeometryError(f"{name!r}: {_inner} ({source}) pokes through the outer mesh near "
                             f"({poke[0] * MM_PER_M:.1f}, {poke[1] * MM_PER_M:.1f}, {poke[2] * MM_PER_M:.1f}) mm: "
-                            "the wall would have a hole there (is the cavity offset, or scaled too much?)")
+                            f"the wall would have a hole there ({_hint})")
+    glass = outer.volume - cavity.volume
+    if not glass > MIN_WALL_VOLUME_FRACTION * outer.volume:
+        raise GeometryError(f"{name!r}: {_inner} ({source}) leaves no glass: the outer minus the cavity volume is "
+                            f"{glass * ML_PER_M3:.3g} mL of the outer's {outer.volume * ML_PER_M3:.4g} mL, less than "
+                            f"{MIN_WALL_VOLUME_FRACTION:.1%} of it; is it the outer mesh?")
     spec = dict(extra)
     spec.update({"kind": "mesh", "name": name})
     return Container(name, "mesh", outer, cavity, spec, _placement(name, extra, float(hi_o[2])))
@@ -253,6 +308,18 @@ def _outside_point(outer: MeshSolid, cavity: MeshSolid, cavity_normals: np.ndarr
     hits = outer.intersect(p, np.broadcast_to(_POKE_DIRECTION, p.shape))
     inside = hits.hit & (hits.t_near <= 0) & (hits.t_far > 0)
     return None if np.all(inside) else v[idx][int(np.argmin(inside))]
+
+
+def _check_size(name, label, vertices, faces, source: str, unit: str) -> None:
+    """Refuse a mesh longer than `MAX_DIMENSION_M` along an axis: read in the wrong ``unit`` (said in the message)."""
+    v = np.asarray(vertices)[np.unique(np.asarray(faces))]
+    if len(v) == 0:
+        return
+    size = v.max(axis=0) - v.min(axis=0)
+    k = int(np.argmax(size))
+    if size[k] > MAX_DIMENSION_M:
+        raise GeometryError(f"{name!r}: the {label} mesh ({source}) is {size[k]:.3g} m along {'xyz'[k]}, more than "
+                            f"{MAX_DIMENSION_M:g} m: {unit}")
 
 
 def _faces(name, label, faces, n_vertices: int, source: str) -> np.ndarray:
@@ -291,7 +358,7 @@ def from_spec(entry: dict, *, base_dir=None, source: str = "container entry") ->
     if not isinstance(entry, dict):
         raise GeometryError(f"{source}: a container entry must be a JSON object, got {type(entry).__name__}")
     kind = entry.get("kind")
-    if kind not in FIELDS:
+    if not isinstance(kind, str) or kind not in FIELDS:
         raise GeometryError(f"{source}: unknown `kind` {kind!r}; expected one of {sorted(FIELDS)}")
     missing = [k for k in FIELDS[kind] + ("name",) if k not in entry]
     if missing:
@@ -518,6 +585,8 @@ def _mesh_from_files(name, entry, base_dir, extra, source) -> Container:
         except Exception as err:  # trimesh raises many types for unreadable files
             raise GeometryError(f"{source}: {name!r}: cannot read `{key}` mesh {path}: {err}") from err
         loaded.append((np.asarray(m.vertices) / MM_PER_M, np.asarray(m.faces)))
+        _check_size(name, key, *loaded[-1], entry[key],
+                    "the mesh files of an entry are read as mm: is the file in a smaller unit?")
     (vo, fo), (vi, fi) = loaded
     spec_extra = dict(extra)
     spec_extra.update({"outer": entry["outer"], "inner": entry["inner"]})

@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from geolevel.container import cad, frustum
-from geolevel.errors import GeometryError, InputError, MissingFileError
+from geolevel.errors import DTypeError, GeometryError, InputError, MissingFileError
 
 
 def revolved(r_bottom, r_top, height, sections=192):
@@ -202,6 +202,47 @@ def test_container_from_cad_argument_errors(tmp_path):
         big = tmp_path / "big.stl"
         trimesh.creation.cylinder(radius=30, height=50).export(big)
         cad.container_from_cad("c", path, "mm", inner_path=big)
+
+
+@pytest.fixture
+def no_cavity_derivation(monkeypatch):
+    """Make `derive_cavity` (seconds of voxel work) fail: the checks under test must come first."""
+    def derive_cavity(*args, **kwargs):
+        raise AssertionError("derive_cavity called before the input was checked")
+    monkeypatch.setattr(cad, "derive_cavity", derive_cavity)
+
+
+def test_container_from_cad_refuses_a_file_in_the_wrong_unit(tmp_path, no_cavity_derivation):
+    outer, inner = tmp_path / "outer.stl", tmp_path / "inner.stl"
+    trimesh.creation.cylinder(radius=15, height=60).export(outer)  # a 30 x 60 mm jar, in mm
+    trimesh.creation.cylinder(radius=13, height=58).export(inner)
+    message = r"'bigjar': the outer mesh \(.*outer.stl\) is 60 m along z, more than 3 m: the file was read in `unit` 'm'"
+    with pytest.raises(GeometryError, match=message):
+        cad.container_from_cad("bigjar", outer, "m", inner_path=inner)
+    with pytest.raises(GeometryError, match=message):
+        cad.container_from_cad("bigjar", outer, "m", wall=0.002)
+    # In cm it is a 0.6 m jar: a container.
+    assert cad.container_from_cad("jar", outer, "cm", inner_path=inner).height == pytest.approx(0.6, rel=1e-6)
+
+
+def test_container_from_cad_checks_name_and_extra_first(tmp_path, no_cavity_derivation):
+    path = tmp_path / "c.stl"
+    trimesh.creation.cylinder(radius=20, height=50).export(path)
+    with pytest.raises(DTypeError, match=r"`extra` must be a dict of the entry's other fields, or None, got list \[1\]"):
+        cad.container_from_cad("c", path, "mm", wall=0.002, extra=[1])
+    with pytest.raises(GeometryError, match=r"'c': `capacity_ml` must be a real number, got str 'abc'"):
+        cad.container_from_cad("c", path, "mm", wall=0.002, extra={"capacity_ml": "abc"})
+    with pytest.raises(InputError, match="`name` must be a non-empty string, got ''"):
+        cad.container_from_cad("", path, "mm", wall=0.002)
+
+
+def test_derived_cavity_errors_speak_of_the_wall(tmp_path):
+    # A 0.1 mm wall on 3 mm voxels: the level set bulges out of the outer mesh.
+    path = tmp_path / "jar.stl"
+    trimesh.creation.cylinder(radius=15, height=60, sections=32).export(path)
+    with pytest.raises(GeometryError, match=r"'jar': the cavity derived with `wall` 0.1 mm \(.*jar.stl\) extends outside the "
+                                            r"outer mesh's bounds \(a `wall` thin for the voxels of `pitch`\? give a finer `pitch`\)"):
+        cad.container_from_cad("jar", path, "mm", wall=0.0001, pitch=0.003)
 
 
 def test_write_mesh_files_round_trip(tmp_path):

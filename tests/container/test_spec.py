@@ -230,6 +230,75 @@ def test_from_spec_not_an_object():
         from_spec([1, 2], source="c.json")
 
 
+@pytest.mark.parametrize("kind", [["cylinder"], {"cylinder": 1}, 3, None])
+def test_from_spec_kind_must_be_a_string(kind):
+    with pytest.raises(GeometryError, match=r"c.json: unknown `kind` .*; expected one of \['box', 'cylinder', 'frustum', 'mesh'\]"):
+        from_spec({"kind": kind, "name": "x"}, source="c.json")
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("abc", r"must be a real number, got str 'abc'"),
+        ([250], r"must be a real number, got list"),
+        (True, r"must be a real number, got bool"),
+        (float("nan"), r"must be finite, got nan"),
+        (float("inf"), r"must be finite, got inf"),
+        (0, r"must be > 0, got 0"),
+        (-250, r"must be > 0, got -250"),
+    ],
+)
+def test_capacity_ml_must_be_a_positive_number(value, message):
+    entry = {"kind": "cylinder", "name": "c", "outer_radius": 20, "height": 100, "wall": 1, "bottom": 2, "capacity_ml": value}
+    with pytest.raises(GeometryError, match=rf"c.json: 'c': `capacity_ml` {message}"):
+        from_spec(entry, source="c.json")
+    with pytest.raises(GeometryError, match=rf"'m': `capacity_ml` {message}"):
+        from_mesh("m", *lathe_cup(), extra={"capacity_ml": value})
+    with pytest.raises(GeometryError, match=rf"'b': `capacity_ml` {message}"):
+        box("b", width=0.06, depth=0.025, height=0.09, wall=0.001, bottom=0.001, extra={"capacity_ml": value})
+
+
+def test_capacity_ml_may_be_absent_or_null():
+    entry = {"kind": "cylinder", "name": "c", "outer_radius": 20, "height": 100, "wall": 1, "bottom": 2}
+    assert from_spec(entry).nominal_capacity_ml is None
+    assert from_spec({**entry, "capacity_ml": None}).nominal_capacity_ml is None
+    assert from_spec({**entry, "capacity_ml": 250}).nominal_capacity_ml == 250.0
+
+
+@pytest.mark.parametrize("closed", ["no", "yes", 0, 1, None])
+def test_box_closed_must_be_a_bool(closed):
+    with pytest.raises(DTypeError, match=rf"`closed` must be a bool, got {closed!r}"):
+        box("b", width=0.06, depth=0.025, height=0.09, wall=0.0012, bottom=0.0015, closed=closed)
+    assert to_spec(box("b", width=0.06, depth=0.025, height=0.09, wall=0.0012, bottom=0.0015, closed=np.True_))["closed"] is True
+
+
+def test_box_closed_and_extra_must_agree():
+    dims = {"width": 0.06, "depth": 0.025, "height": 0.09, "wall": 0.0012, "bottom": 0.0015}
+    with pytest.raises(GeometryError, match=r"'b': `extra` says `closed` True but `closed` is False"):
+        box("b", **dims, extra={"closed": True})
+    assert box("b", **dims, closed=True, extra={"closed": True}).spec["closed"] is True
+
+
+@pytest.mark.parametrize(
+    "entry, what",
+    [
+        ({"kind": "cylinder", "outer_radius": 20, "height": 100, "wall": 1, "bottom": 2}, "a cylinder is open at the top"),
+        (
+            {"kind": "frustum", "bottom_outer_radius": 20, "top_outer_radius": 30, "height": 100, "wall": 1, "bottom": 2},
+            "a frustum is open at the top",
+        ),
+    ],
+)
+@pytest.mark.parametrize("closed", [True, "yes", 1])
+def test_closed_is_for_a_box_only(entry, what, closed):
+    entry = {**entry, "name": "c"}
+    with pytest.raises(GeometryError, match=rf"c.json: 'c': `closed` is for a box \(a T-flask body\); {what}, got `closed` {closed!r}"):
+        from_spec({**entry, "closed": closed}, source="c.json")
+    assert from_spec({**entry, "closed": False}).capacity() == from_spec(entry).capacity()  # false says what it is
+    with pytest.raises(GeometryError, match="'m': `closed` is for a box .*; a mesh's cavity says whether it is closed"):
+        from_mesh("m", *lathe_cup(), extra={"closed": closed})
+
+
 # ---- meshes ---------------------------------------------------------------------------------
 
 
@@ -289,6 +358,40 @@ def test_from_mesh_inside_out_and_outside_bounds():
         from_mesh("cup", vo, fo, vi, fi[:, ::-1])
     with pytest.raises(GeometryError, match="the inner mesh .* extends outside the outer mesh's bounds"):
         from_mesh("cup", vo, fo, vi * 1.2, fi)
+
+
+@pytest.mark.parametrize("which", ["outer", "inner"])
+def test_from_mesh_refuses_a_mesh_larger_than_max_dimension(which):
+    # A 100 mm tall cup whose vertices are x100 (cm read as m): 10 m tall, as a parametric cylinder refuses.
+    vo, fo, vi, fi = lathe_cup()
+    big = (vo * 100, fo, vi * 100, fi) if which == "outer" else (vo, fo, vi * 100, fi)
+    with pytest.raises(GeometryError, match=rf"'cup': the {which} mesh \(cup.ply\) is (10|9.5) m along z, more than 3 m: "
+                                            r"vertices are metres in the library"):
+        from_mesh("cup", *big, source="cup.ply")
+    # Up to the limit a mesh is a (large) container: 2.5 m tall.
+    assert from_mesh("cup", vo * 25, fo, vi * 25, fi).height == pytest.approx(2.5)
+
+
+def test_mesh_entry_files_larger_than_max_dimension_say_they_are_read_as_mm(tmp_path):
+    vo, fo, vi, fi = lathe_cup()
+    trimesh.Trimesh(vo * 1e5, fo).export(tmp_path / "cup.ply")  # um, read as mm: 10 m
+    trimesh.Trimesh(vi * 1e5, fi).export(tmp_path / "cup_inner.ply")
+    entry = {"kind": "mesh", "name": "cup", "outer": "cup.ply", "inner": "cup_inner.ply"}
+    with pytest.raises(GeometryError, match=r"containers.json: 'cup': the outer mesh \(cup.ply\) is 10 m along z, more than 3 m: "
+                                            r"the mesh files of an entry are read as mm"):
+        from_spec(entry, base_dir=tmp_path, source="containers.json")
+
+
+def test_from_mesh_needs_a_wall():
+    vo, fo, vi, fi = lathe_cup()
+    with pytest.raises(GeometryError, match=r"'cup': the inner mesh \(mesh\) leaves no glass: the outer minus the cavity volume is "
+                                            r"0 mL of the outer's .* mL, less than 0.1% of it; is it the outer mesh\?"):
+        from_mesh("cup", vo, fo, vo, fo)
+    # A cavity a hair inside the outer mesh (0.01 mm walls) leaves no glass either.
+    thin = meshes.lathe([(0, 0.00001), (0.02999, 0.00001), (0.03999, 0.1), (0, 0.1)], 64)
+    with pytest.raises(GeometryError, match="leaves no glass"):
+        from_mesh("cup", vo, fo, *thin)
+    assert from_mesh("cup", vo, fo, vi, fi).capacity() < trimesh.Trimesh(vo, fo).volume
 
 
 def test_from_mesh_cavity_through_the_wall_inside_the_bounds():
