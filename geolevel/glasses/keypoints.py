@@ -71,6 +71,11 @@ class KeypointOptions:
         width at the box's bottom is stemmed (0.25): a tumbler's base is more than half its rim.
     min_liquid_snr : float
         The liquid arc's gradient over the median of the candidates' (2.0); below it: no liquid seen.
+    min_outline_edges : float
+        Share, in [0, 1), of the rim's points and of the side lines' that must each sit on an
+        edge standing out of the box (`OUTLINE_EDGE_CONTRAST` times its median gradient) for
+        a glass to be there (0.05): noise, a smooth gradient or bare texture give lines and an
+        ellipse somewhere, none of them on an edge that stands out. 0 takes any outline.
     rng : int
         Seed of the RANSACs (0): the same image gives the same keypoints.
     """
@@ -81,11 +86,14 @@ class KeypointOptions:
     min_side_inliers: float = 0.3
     stem_ratio: float = 0.25
     min_liquid_snr: float = 2.0
+    min_outline_edges: float = 0.05
     rng: int = 0
 
     def __post_init__(self):
         for name in ("side_quantile", "max_side_asymmetry", "outer_preference", "min_side_inliers", "stem_ratio", "min_liquid_snr"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
+        if not 0.0 <= as_scalar("min_outline_edges", self.min_outline_edges) < 1.0:
+            raise InputError(f"`min_outline_edges` must be in [0, 1), got {self.min_outline_edges}")
         object.__setattr__(self, "rng", as_int("rng", self.rng, minimum=0))
         for name in ("side_quantile", "min_side_inliers"):
             if getattr(self, name) > 1.0:
@@ -149,6 +157,9 @@ _RIM_T = np.linspace(0, 2 * np.pi, 48, endpoint=False)
 #: Largest distance (px) from a base-ellipse candidate's lowest point (tangent to both side
 #: lines) to the box's bottom: the side lines' own error of a pixel or two over the glass.
 BASE_BOTTOM_TOL_PX = 4.0
+#: An outline point is on an edge that stands out when its gradient across the outline is this
+#: many times the box's median gradient magnitude (3): a glass's rim and silhouette are.
+OUTLINE_EDGE_CONTRAST = 3.0
 
 
 def _rim_candidates(cx, yt, ax, bys, rhos):
@@ -545,8 +556,14 @@ def detect_keypoints(image, bbox, options: KeypointOptions | None = None, axis_p
         liquid = crop.snap(arc[k], an[k], 2.0)
         fl = crop.snap(fl[None], np.array([[0.0, 1.0]]), 2.0)[0]
     kp = np.stack([bf, tf, tl, tr, fl])
-    return GlassEvidence(kp, rim_points=rim, base_points=base, side_points=np.concatenate(side_pts), liquid_points=liquid, bbox=b,
-                         score=1.0)
+    sides_all = np.concatenate(side_pts)
+    # Lines and an ellipse are found in any box; a glass's outline is an edge that stands out.
+    strong = OUTLINE_EDGE_CONTRAST * (float(np.median(crop.mag)) + 1e-6)
+    rim_edges = float(np.mean(crop.across(rim, rim_n) > strong)) if len(rim) else 0.0
+    side_edges = float(np.mean(crop.sample(crop.mag, sides_all) > strong)) if len(sides_all) else 0.0
+    if opt.min_outline_edges > 0 and rim_edges < opt.min_outline_edges and side_edges < opt.min_outline_edges:
+        return nothing
+    return GlassEvidence(kp, rim_points=rim, base_points=base, side_points=sides_all, liquid_points=liquid, bbox=b, score=1.0)
 
 
 def is_stemmed(evidence: GlassEvidence) -> bool:

@@ -90,10 +90,23 @@ def test_blank_and_invalid_boxes():
 @pytest.mark.parametrize("kw, match", [({"side_quantile": 2.0}, r"`side_quantile` must be in \(0, 1\], got 2.0"),
                                        ({"min_side_inliers": 1.5}, r"`min_side_inliers` must be in \(0, 1\]"),
                                        ({"stem_ratio": 1.0}, r"`stem_ratio` must be in \(0, 1\)"),
-                                       ({"max_side_asymmetry": 2.0}, r"`max_side_asymmetry` must be in \(0, pi/2\]")])
+                                       ({"max_side_asymmetry": 2.0}, r"`max_side_asymmetry` must be in \(0, pi/2\]"),
+                                       ({"min_outline_edges": 1.0}, r"`min_outline_edges` must be in \[0, 1\), got 1.0")])
 def test_keypoint_options_ranges(kw, match):
     with pytest.raises(InputError, match=match):
         KeypointOptions(**kw)
+
+
+def test_noise_and_a_smooth_gradient_hold_no_glass():
+    # Lines and an ellipse are found in any box; no glass's outline stands out of noise or a ramp.
+    rng = np.random.default_rng(0)
+    noise = rng.integers(0, 256, (480, 640, 3)).astype(np.uint8)
+    ramp = np.tile(np.linspace(0, 255, 640)[None, :, None], (480, 1, 3)).astype(np.uint8)
+    for img in (noise, ramp):
+        ev = detect_keypoints(img, [250, 130, 141, 250])
+        assert ev.score == 0.0 and not ev.has_keypoint.any()
+        # Without the check, the same boxes gave a glass.
+        assert detect_keypoints(img, [250, 130, 141, 250], KeypointOptions(min_outline_edges=0.0)).score == 1.0
 
 
 def test_options_must_be_keypoint_options():
