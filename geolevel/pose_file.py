@@ -39,7 +39,11 @@ def load_pose(path):
     if unknown:
         raise DatasetError(f"{path}: unknown fields {sorted(unknown)}")
     try:
-        T = np.asarray(data["camera_from_container"], dtype=np.float64).reshape(4, 4).copy()
+        T = np.asarray(data["camera_from_container"], dtype=np.float64)
+        if T.size != 16:
+            raise DatasetError(f"{path}: `camera_from_container` must be 16 numbers (a 4x4 matrix, row-major, mm), "
+                               f"got {T.size}")
+        T = T.reshape(4, 4).copy()
         T[:3, 3] /= MM_PER_M
         T = as_rigid("camera_from_container", T)
         up = None if data.get("up_in_camera") is None else as_direction("up_in_camera", data["up_in_camera"])

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..camera import Camera
-from ..errors import DTypeError
+from ..errors import DTypeError, InputError
 from ..markers.board import BoardSpec, detect_board, gray_u8
 from ..markers.pose import _rigid_from_rvec
 from ..tolerances import SAME_VIEW_PX
@@ -84,7 +84,8 @@ class CalibrationOptions:
 
     def __post_init__(self):
         as_int("min_corners", self.min_corners, minimum=6)
-        as_scalar("min_coverage", self.min_coverage, nonnegative=True)
+        if not 0.0 <= as_scalar("min_coverage", self.min_coverage) <= 1.0:
+            raise InputError(f"`min_coverage` must be in [0, 1] (a share of the image), got {self.min_coverage}")
         as_scalar("max_blur", self.max_blur, positive=True)
         as_scalar("max_image_rms", self.max_image_rms, positive=True)
         as_scalar("max_corner_error", self.max_corner_error, positive=True)

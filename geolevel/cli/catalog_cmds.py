@@ -137,8 +137,7 @@ def cmd_container_new(args) -> int:
     from .. import catalog
     from ..container import volume_table_entry
     from ..container.preview import preview_image, write_png
-    from ..errors import CatalogError, InputError
-    from ..tolerances import MIN_VOLUME_M3
+    from ..errors import CatalogError
 
     folder = Path(args.out) if args.out else catalog.user_dir()
     if folder.exists() and not folder.is_dir():
@@ -153,9 +152,6 @@ def cmd_container_new(args) -> int:
 
         output_path(args.preview)  # before the entry is written, not after
     c, spec = _new_container(args)
-    if c.capacity() < MIN_VOLUME_M3:
-        raise InputError(f"{c.name!r} holds {c.capacity() * 1e6:.3g} mL, under the {MIN_VOLUME_M3 * 1e9:g} uL of a 1536-well plate's "
-                         "well: the dimensions here are mm (--outer-radius 40 for 40 mm)")
     new_files = [p for p in (folder / f"{c.name}.outer.ply", folder / f"{c.name}.inner.ply") if not p.exists()]
     done = False
     try:

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, GeometryError, InputError, MissingFileError, ShapeError
-from ..tolerances import RIGID_ATOL, VOLUME_TABLE_RTOL
+from ..tolerances import MIN_VOLUME_M3, RIGID_ATOL, VOLUME_TABLE_RTOL
 from ..transforms import as_rigid
 from ..validate import as_array, as_bool, as_points, as_scalar
 from .model import UPRIGHT, Container
@@ -261,6 +261,11 @@ def from_mesh(name, outer_vertices, outer_faces, inner_vertices, inner_faces, *,
         solids.append(MeshSolid(m.vertices, m.faces))
         meshes_.append(m)
     outer, cavity = solids
+    # Size first: at a thousandth of its scale every other check's tolerances misfire.
+    if cavity.volume < MIN_VOLUME_M3:
+        raise GeometryError(f"{name!r}: the cavity ({source}) holds {cavity.volume * ML_PER_M3:.3g} mL, under the "
+                            f"{MIN_VOLUME_M3 * 1e9:g} uL of a 1536-well plate's well: vertices are metres in the library "
+                            "(is the file in a larger unit than it was read in?)")
     lo_o, hi_o = outer.vertices.min(axis=0), outer.vertices.max(axis=0)
     lo_c, hi_c = cavity.vertices.min(axis=0), cavity.vertices.max(axis=0)
     tol = 1e-6
@@ -367,6 +372,10 @@ def from_spec(entry: dict, *, base_dir=None, source: str = "container entry") ->
     name = entry["name"]
     try:
         container = _build(kind, name, entry, base_dir, extra, source)
+        if container.capacity() < MIN_VOLUME_M3:
+            raise GeometryError(f"{source}: {name!r} holds {container.capacity() * 1e6:.3g} mL, under the "
+                                f"{MIN_VOLUME_M3 * 1e9:g} uL of a 1536-well plate's well: the dimensions here are mm "
+                                "(outer_radius 40 for 40 mm)")
         if VOLUME_TABLE_KEY in entry:
             check_volume_table(container, entry[VOLUME_TABLE_KEY], source=f"{source}: {name!r}")
         return container

@@ -63,14 +63,32 @@ def output_path(path) -> Path:
     return path
 
 
-def write_rgb(path, rgb: np.ndarray) -> None:
-    """Write an ``(H, W, 3)`` uint8 RGB image; PNG or JPEG by the file's extension."""
+def image_output_path(path) -> Path:
+    """`output_path` for an image: also an error naming it if its extension has no image format.
+
+    Commands check their image outputs with it before the work, not after it.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> image_output_path(os.path.join(tempfile.mkdtemp(), "overlay.txt"))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DatasetError: .../overlay.txt: no image format for the extension '.txt'; use .png or .jpg
+    """
     import cv2
 
     path = Path(path)
     if not cv2.haveImageWriter(str(path)):
         raise DatasetError(f"{path}: no image format for the extension {path.suffix!r}; use .png or .jpg")
-    output_path(path)
+    return output_path(path)
+
+
+def write_rgb(path, rgb: np.ndarray) -> None:
+    """Write an ``(H, W, 3)`` uint8 RGB image; PNG or JPEG by the file's extension."""
+    import cv2
+
+    path = image_output_path(path)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise DatasetError(f"{path}: rgb must be an (H, W, 3) uint8 array, got {rgb.dtype} {rgb.shape}")
     params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY] if path.suffix.lower() in (".jpg", ".jpeg") else []

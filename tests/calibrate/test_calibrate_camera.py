@@ -147,3 +147,8 @@ def test_corner_blur_tracks_gaussian_blur(views):
     soft = np.nanmedian(corner_blur(cv2.GaussianBlur(views[0], (0, 0), 2.0), found.xy_in_image))
     assert 0.6 < sharp < 1.0 and 1.8 < soft < 2.4
     assert corner_blur(views[0], np.zeros((0, 2))).shape == (0,)
+
+
+def test_coverage_is_a_share_of_the_image():
+    with pytest.raises(InputError, match=r"`min_coverage` must be in \[0, 1\] \(a share of the image\), got 5"):
+        CalibrationOptions(min_coverage=5)

@@ -394,6 +394,16 @@ def test_from_mesh_needs_a_wall():
     assert from_mesh("cup", vo, fo, vi, fi).capacity() < trimesh.Trimesh(vo, fo).volume
 
 
+def test_an_entry_or_mesh_holding_under_a_microlitre_is_a_unit_mistake():
+    # An entry written in metres (0.04 for 40 mm) built a 0.35 nL container.
+    with pytest.raises(GeometryError, match=r"c.json: 'm' holds 3.49e-07 mL, under the 1 uL .*: the dimensions here are mm"):
+        from_spec({"name": "m", "kind": "cylinder", "outer_radius": 0.04, "height": 0.08, "wall": 0.002, "bottom": 0.003},
+                  source="c.json")
+    vo, fo, vi, fi = lathe_cup()
+    with pytest.raises(GeometryError, match=r"'cup': the cavity \(mesh\) holds .* mL, under the 1 uL"):
+        from_mesh("cup", vo * 1e-3, fo, vi * 1e-3, fi)   # a cup's mesh in m read as mm
+
+
 def test_from_mesh_cavity_through_the_wall_inside_the_bounds():
     # A cylindrical cavity as wide as the cup's mouth fits its bounds but not its narrow foot.
     vo, fo, _, _ = lathe_cup()

@@ -193,3 +193,16 @@ def test_the_command_without_a_plane_is_image_only(tmp_path):
     assert "cylinder" in out["assumption"]
     assert set(out["keypoints"]) == {"bottom_front", "top_front", "top_left", "top_right", "fluid_level"}
     assert out["keypoints"]["top_left"] is not None
+
+
+def test_the_command_checks_its_overlay_before_any_output(tmp_path, capsys):
+    img, box, _ = _drawn_glass()
+    write_rgb(tmp_path / "img.png", img)
+    save_camera(tmp_path / "cam.json", CAM)
+    p = argparse.ArgumentParser()
+    glasses_cmds.register(p.add_subparsers(dest="command"))
+    args = p.parse_args(["glasses", str(tmp_path / "img.png"), "--camera", str(tmp_path / "cam.json"), "--box", *map(str, box),
+                         "--json", str(tmp_path / "out.json"), "--overlay", str(tmp_path / "ov.txt")])
+    with pytest.raises(DatasetError, match=r"ov.txt: no image format for the extension '.txt'"):
+        args.func(args)
+    assert not (tmp_path / "out.json").exists() and capsys.readouterr().out == ""   # nothing written first
