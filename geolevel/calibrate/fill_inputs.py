@@ -66,7 +66,7 @@ def images_from_samples_file(path) -> list[FillImage]:
             cameras[rel] = load_camera(path.parent / rel)
         return cameras[rel]
 
-    out = []
+    out, seen = [], {}
     for k, item in enumerate(data["images"]):
         where = f"images[{k}]"
         if not isinstance(item, dict):
@@ -86,6 +86,11 @@ def images_from_samples_file(path) -> list[FillImage]:
         image_path = path.parent / item["image"]
         if not image_path.is_file():
             raise MissingFileError(f"{path}: {where}.image {image_path} does not exist")
+        # One image is one observation: listed twice it would count twice and tighten the fit.
+        key = image_path.resolve()
+        if key in seen:
+            raise DatasetError(f"{path}: {where}.image {item['image']} is listed already ({seen[key]})")
+        seen[key] = where
         T, up = load_pose(path.parent / item["pose"])
         out.append(FillImage(str(item["image"]), read_rgb(image_path), camera(item.get("camera", data.get("camera")), where),
                              T, float(vol) / ML_PER_M3, up))

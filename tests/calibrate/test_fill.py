@@ -354,6 +354,11 @@ def test_samples_file_round_trip(tmp_path, rendered):
     (tmp_path / "s.json").write_text(json.dumps({"camera": 5, "images": items}))
     with pytest.raises(DatasetError, match=r"`camera` must be a file path"):
         images_from_samples_file(tmp_path / "s.json")
+    # One image listed twice would count as two observations.
+    twice = [{"image": "0.png", "pose": "0.json", "volume_ml": 10}, {"image": "./0.png", "pose": "1.json", "volume_ml": 10}]
+    (tmp_path / "s.json").write_text(json.dumps({"camera": "cam.json", "images": twice}))
+    with pytest.raises(DatasetError, match=r"images\[1\].image ./0.png is listed already \(images\[0\]\)"):
+        images_from_samples_file(tmp_path / "s.json")
 
 
 def test_an_entry_with_a_volume_table_gets_it_redrawn():
