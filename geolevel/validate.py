@@ -230,6 +230,23 @@ def as_bool(name: str, value) -> bool:
     return bool(value)
 
 
+def as_instance(name: str, value, cls: type, what: str | None = None):
+    """``value`` if it is a ``cls``, else a `DTypeError` naming ``name`` and what it got.
+
+    ``what`` names the type in the message (default: the class's name).
+
+    Examples
+    --------
+    >>> as_instance("camera", "cam.json", dict, "camera dict")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `camera` must be a camera dict, got str
+    """
+    if not isinstance(value, cls):
+        raise DTypeError(f"`{name}` must be a {what or cls.__name__}, got {type(value).__name__}")
+    return value
+
+
 def as_sequence(name: str, value, what: str) -> tuple:
     """``value`` as a tuple if it is a list, tuple or other sequence, else an error naming ``name``.
 

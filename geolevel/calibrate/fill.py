@@ -51,7 +51,7 @@ from ..conventions import ML_PER_M3, MM_PER_M
 from ..errors import DTypeError, InputError, ShapeError
 from ..tolerances import FILL_MAX_TILT_RAD, HEIGHT_XTOL_M, MIN_VOLUME_M3
 from ..transforms import as_rigid
-from ..validate import as_direction, as_image, as_int, as_options, as_scalar, as_sequence
+from ..validate import as_direction, as_image, as_instance, as_int, as_options, as_scalar, as_sequence
 
 #: The parameters a fill calibration can fit, in this order.
 PARAMETERS = ("bottom", "wall", "scale")
@@ -231,8 +231,7 @@ class FillCalibration:
 
 
 def _check_container(container) -> Container:
-    if not isinstance(container, Container):
-        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    as_instance("container", container, Container, "geolevel Container")
     return container
 
 
@@ -609,8 +608,7 @@ def _check_image(item, where: str) -> None:
     try:
         image = as_image("image", item.image)
         camera = item.camera
-        if not isinstance(camera, Camera):
-            raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+        as_instance("camera", camera, Camera, "geolevel Camera")
         if image.shape[:2] != (camera.height, camera.width):
             raise ShapeError(f"`image` must be {camera.width}x{camera.height} as its camera, "
                              f"got {image.shape[1]}x{image.shape[0]}")

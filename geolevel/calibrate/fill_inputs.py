@@ -21,7 +21,7 @@ from ..dataset.files import read_rgb
 from ..errors import DatasetError, DTypeError, MissingFileError
 from ..jsonfile import read_json
 from ..pose_file import load_pose
-from ..validate import as_sequence
+from ..validate import as_instance, as_sequence
 from .fill import FillImage
 
 _ITEM_KEYS = {"image", "pose", "volume_ml", "camera"}
@@ -116,12 +116,9 @@ def images_from_dataset(dataset, split: str, container_name: str, scenes=None) -
     """
     from ..dataset import Dataset
 
-    if not isinstance(dataset, Dataset):
-        raise DTypeError(f"`dataset` must be a geolevel Dataset (`Dataset(folder)`), got {type(dataset).__name__}")
-    if not isinstance(split, str):
-        raise DTypeError(f"`split` must be a split name such as 'val', got {type(split).__name__}")
-    if not isinstance(container_name, str):
-        raise DTypeError(f"`container_name` must be a catalog name, got {type(container_name).__name__}")
+    as_instance("dataset", dataset, Dataset, "geolevel Dataset (`Dataset(folder)`)")
+    as_instance("split", split, str, "split name such as 'val'")
+    as_instance("container_name", container_name, str, "catalog name")
     if scenes is not None:
         # Scene folder names ("000001"): a bare string is one scene, not its characters.
         scenes = (scenes,) if isinstance(scenes, str) else as_sequence("scenes", scenes, "scene folder names such as '000001'")

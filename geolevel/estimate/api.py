@@ -29,7 +29,7 @@ from ..physics import wall_ior
 from ..projection import through_wall
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_bool, as_direction, as_image, as_options, as_points, as_scalar
+from ..validate import as_bool, as_direction, as_image, as_instance, as_options, as_points, as_scalar
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
@@ -66,10 +66,8 @@ def _check_image(image, camera):
 
 
 def _check_geometry(camera, container, camera_from_container, up_in_camera):
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
-    if not isinstance(container, Container):
-        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
+    as_instance("container", container, Container, "geolevel Container")
     T = as_rigid("camera_from_container", camera_from_container)
     up = T[:3, 2].copy() if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
     C = invert(T)[:3, 3]
@@ -471,10 +469,8 @@ def level_from_line(camera: Camera, camera_from_container, container: Container,
     >>> round(level_from_line(cam, T, c, front) * 1e3, 2), round(level_from_line(cam, T, c, front, refraction=False) * 1e3, 2)
     (39.96, 38.28)
     """
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
-    if not isinstance(container, Container):
-        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
+    as_instance("container", container, Container, "geolevel Container")
     T = as_rigid("camera_from_container", camera_from_container)
     xy = as_points("xy_in_image", xy_in_image, 2)
     up_c = T[:3, 2] if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
@@ -547,8 +543,7 @@ def outlines_by_depth(camera: Camera, placements):
     -------
     list of (occluders, behind), each a list of ``(M, 2)`` outline arrays, in placement order
     """
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     items = check_placements(placements)
     return _by_depth(items, _outlines(camera, items))
 
@@ -591,8 +586,7 @@ def prepare_levels(camera: Camera, placements, up_in_camera=None, options: Estim
     list of PreparedLevel or LevelEstimate (failures), in the order of ``placements``; read an
     image with ``[read_level(image, p) for p in prepared]``.
     """
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     items = check_placements(placements)
     outlines = _outlines(camera, items)
     return [_prepare_level(camera, c, T, up_in_camera, options, occ, far, outline=own)

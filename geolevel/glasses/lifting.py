@@ -66,7 +66,7 @@ from ..fitting import solve
 from ..physics import meniscus_seen
 from ..pose.initial import plane_frame
 from ..pose.plane import Plane
-from ..validate import as_int, as_options, as_scalar, choice
+from ..validate import as_instance, as_int, as_options, as_scalar, choice
 from . import result as R
 from .evidence import GlassEvidence
 from .model import KEYPOINT_NAMES, casadi_ops, keypoints_3d, spill_keypoints
@@ -555,8 +555,7 @@ def _solve_ipopt(v0, p, opt, lower, upper):
 
 
 def _check(camera, plane, evidence, options):
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     if not isinstance(plane, Plane):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
     if not isinstance(evidence, GlassEvidence):

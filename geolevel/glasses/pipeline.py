@@ -20,7 +20,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
-from ..validate import as_bool, as_image
+from ..validate import as_bool, as_image, as_instance
 from . import result as R
 from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
@@ -166,8 +166,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
         Also `NO_GLASS` (no glass-like outline in the box) and `STEMMED`; the timings
         (``keypoints_ms``, ``lift_ms``, ``refine_ms``) are in ``diagnostics``.
     """
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     if not isinstance(plane, Plane):
         raise DTypeError(f"`plane` must be a geolevel Plane (geolevel.pose.Plane), got {type(plane).__name__}")
     if keypoint_model is not None and not callable(getattr(keypoint_model, "predict", None)):
