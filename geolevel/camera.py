@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import DatasetError, DTypeError, InputError, ShapeError
 from .tolerances import MIN_DEPTH_M, UNDISTORT_ITERS, UNDISTORT_TOL_PX
-from .validate import as_array, as_int, as_matrix, as_points, as_scalar
+from .validate import as_array, as_instance, as_int, as_matrix, as_points, as_scalar
 
 
 def _check_K(K) -> np.ndarray:
@@ -309,8 +309,7 @@ def load_camera(path) -> Camera:
 
 def save_camera(path, camera: Camera) -> None:
     """Write a camera file (JSON), creating its folder."""
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     from .dataset.files import output_path
 
     output_path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n")

@@ -225,6 +225,9 @@ def clip_polygon(xy, box) -> np.ndarray:
     [[0.0, 0.0], [5.0, 0.0], [5.0, 4.0], [0.0, 4.0]]
     >>> clip_polygon([[20.0, 20.0], [30.0, 20.0], [30.0, 30.0]], (0, 0, 10, 10)).shape
     (0, 2)
+    >>> sliver = [[1e300, 0.0], [-1e300, 1.0], [-1e300, -1.0]]
+    >>> clip_polygon(sliver, (-10, -10, 10, 10)).round(6).tolist()
+    [[10.0, 0.5], [-10.0, 0.5], [-10.0, -0.5], [10.0, -0.5]]
     """
     p = as_points("xy", xy, 2)
     x0, y0, x1, y1 = (float(v) for v in box)
@@ -232,12 +235,14 @@ def clip_polygon(xy, box) -> np.ndarray:
     for axis, bound, sign in ((0, x0, 1.0), (0, x1, -1.0), (1, y0, 1.0), (1, y1, -1.0)):
         if len(p) == 0:
             break
-        d = sign * (p[:, axis] - bound)  # >= 0 inside
+        # Halved: differences of huge coordinates (1e300 px) must not overflow.
+        d = sign * (0.5 * p[:, axis] - 0.5 * bound)  # >= 0 inside
         q, dq = np.roll(p, -1, axis=0), np.roll(d, -1)
         inside, nxt_in = d >= 0, dq >= 0
         cross = inside != nxt_in
         t = np.where(cross, d / np.where(cross, d - dq, 1.0), 0.0)
-        hit = p + t[:, None] * (q - p)
+        hit = (1.0 - t)[:, None] * p + t[:, None] * q
+        hit[:, axis] = bound  # on the side exactly
         # Per edge p -> q: keep p if inside; add the crossing if the edge crosses the side.
         out = np.empty((2 * len(p), 2))
         keep = np.zeros(2 * len(p), dtype=bool)

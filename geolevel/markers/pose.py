@@ -30,7 +30,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import DTypeError, InputError, ShapeError
 from ..transforms import as_rigid, invert
-from ..validate import as_int, as_scalar
+from ..validate import as_bool, as_int, as_points, as_scalar
 from .board import BoardDetection, _dictionary, check_dictionary, gray_u8
 
 
@@ -222,6 +222,19 @@ def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
 
 
+def _check_corners(xy_in_image) -> np.ndarray:
+    """A marker's corners as a ``(4, 2)`` float64 array, or an error: not four finite points, or of no quadrilateral."""
+    c = as_points("xy_in_image", xy_in_image, 2)
+    if c.shape != (4, 2):
+        raise ShapeError(f"`xy_in_image` must be a (4, 2) array (a marker's four corners), got shape {c.shape}")
+    sides = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+    area = 0.5 * abs(float(np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1])))
+    if not (sides.min() > 0 and area > 0):
+        why = "two neighbouring ones coincide" if not sides.min() > 0 else "they enclose no area"
+        raise InputError(f"`xy_in_image` must be the corners of a quadrilateral, got {c.tolist()}: {why}")
+    return c
+
+
 def refine_marker_corners(image, xy_in_image, camera: Camera, cells: int, *, srgb: bool = True) -> np.ndarray:
     """A marker's four corners from straight lines fitted to its four outer edges.
 
@@ -247,6 +260,12 @@ def refine_marker_corners(image, xy_in_image, camera: Camera, cells: int, *, srg
     (4, 2) float64 array
         Refined corners (px); the input corners where an edge could not be measured.
 
+    Raises
+    ------
+    DTypeError, InputError, ShapeError
+        Not four finite corners, corners of no quadrilateral (two that coincide, all on one
+        line), ``cells`` not an integer >= 1, ``camera`` not a Camera.
+
     Examples
     --------
     >>> img = marker_image(3, "DICT_4X4_50", side_px=60, margin_px=20)
@@ -261,8 +280,10 @@ def refine_marker_corners(image, xy_in_image, camera: Camera, cells: int, *, srg
     import cv2
 
     gray = gray_u8("image", image).astype(np.float32) / 255.0
-    lin = _srgb_to_linear(gray).astype(np.float32) if srgb else gray
-    c = np.asarray(xy_in_image, np.float64).reshape(4, 2)
+    c = _check_corners(xy_in_image)
+    camera = _check_camera(camera)
+    cells = as_int("cells", cells, minimum=1)
+    lin = _srgb_to_linear(gray).astype(np.float32) if as_bool("srgb", srgb) else gray
     centre = c.mean(axis=0)
     lines = []
     for k in range(4):

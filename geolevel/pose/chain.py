@@ -57,7 +57,17 @@ from ..errors import InputError
 from ..transforms import as_rigid, rotation_about
 from ..validate import as_options
 from .initial import box_start, pose_from_box
-from .refine import WEAK_EVIDENCE, PoseRefinement, RefineOptions, outline_in_front, refine_pose, refine_poses, search_evidence
+from .refine import (
+    WEAK_EVIDENCE,
+    PoseRefinement,
+    RefineOptions,
+    _as_list,
+    _check_scene,
+    outline_in_front,
+    refine_pose,
+    refine_poses,
+    search_evidence,
+)
 
 #: Status of a container that fits clearly better tilted but whose tilt is not fitted (see the module docstring).
 TILTED = "tilted"
@@ -77,10 +87,11 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
     containers : sequence of Container
     plane : Plane
         The support plane in the camera frame.
-    boxes : sequence of [x, y, w, h]
+    boxes : sequence of [x, y, w, h], or (N, 4) array
         One box (pixels) per container, e.g. a detector's.
     rests : sequence of str or (3, 3) arrays, optional
-        How each container rests on the table: ``"standing"`` (default) or ``"lying"``.
+        How each container rests on the table: ``"standing"`` (default) or ``"lying"``, one
+        per container (a list, also for one).
     options : RefineOptions
 
     Returns
@@ -90,10 +101,17 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
         a tilted pose when a round standing container fits clearly better tilted (`TILTED`, no
         pose, when that tilt cannot be fitted), `AMBIGUOUS` when two distinct poses of a box or
         two tilt directions fit about equally well (see the module docstring).
+
+    Raises
+    ------
+    DTypeError, InputError, ShapeError
+        Wrong argument types (a lone string or box where a sequence is due), an image of
+        another size than the camera's, not one box and rest per container, a malformed box.
     """
-    containers = list(containers)
-    boxes = list(boxes)
-    rests = ["standing"] * len(containers) if rests is None else list(rests)
+    _check_scene(image, camera, plane, options)
+    containers = _as_list("containers", containers, "Containers")
+    boxes = _as_list("boxes", boxes, "[x, y, w, h] boxes", array_ndim=2)
+    rests = ["standing"] * len(containers) if rests is None else _as_list("rests", rests, '"standing", "lying" or (3, 3) rotations')
     if not (len(boxes) == len(rests) == len(containers)):
         raise InputError(f"`boxes` and `rests` must have one entry per container ({len(containers)}), "
                          f"got {len(boxes)} and {len(rests)}")

@@ -43,7 +43,7 @@ from ..container import Container
 from ..errors import DTypeError, InputError
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import as_rigid, rotation_about, rotation_between
-from ..validate import as_matrix, as_scalar, choice
+from ..validate import as_instance, as_matrix, as_scalar, choice
 from .plane import Plane
 
 #: Rest orientations by name: the container frame's axis that points up when it rests so.
@@ -66,8 +66,7 @@ def _check_plane(plane) -> Plane:
 
 
 def _check_container(container) -> Container:
-    if not isinstance(container, Container):
-        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    as_instance("container", container, Container, "geolevel Container")
     return container
 
 
@@ -297,8 +296,7 @@ def pixel_on_plane(camera: Camera, plane: Plane, xy_in_image) -> np.ndarray | No
     >>> pixel_on_plane(cam, Plane([0.0, -1.0, 0.0], 0.2), [319.5, 339.5]).round(6).tolist()
     [0.0, 0.2, 1.0]
     """
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
     _check_plane(plane)
     xy = as_matrix("xy_in_image", xy_in_image, (2,))
     ray = camera.normalized(xy[None, :])[0]

@@ -61,10 +61,11 @@ from ..camera import Camera, project_points
 from ..container import Container
 from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import DTypeError, InputError
+from ..projection import clip_polygon
 from ..tolerances import MIN_DEPTH_M
 from ..transforms import as_rigid
-from ..validate import as_bool, as_image, as_int, as_options, as_points, as_scalar
-from .initial import PlanePose, plane_motion, pose_on_plane
+from ..validate import as_bool, as_image, as_instance, as_int, as_options, as_points, as_scalar, as_sequence
+from .initial import PlanePose, plane_frame, plane_motion, pose_on_plane
 from .plane import Plane
 
 #: Statuses of a `PoseRefinement`: "ok", or why there is no pose.
@@ -90,6 +91,17 @@ _GRID_POINTS = 64
 #: Most cells (positions x yaws) of the grid search: its memory and time grow with them (the
 #: default grid has 9 x 9 x 5 = 405); 20000 in one yaw peaks at about 200 MB per container.
 MAX_GRID_CELLS = 20000
+#: An initial `PlanePose` is on ``plane`` when its plane frame is `plane_frame(plane)` to within
+#: this (in each rotation entry, about rad, and in the origin, m): 10 um is a hundredth of a
+#: pixel at 0.5 m and f = 600 px, and a plane rebuilt from a file or a copy agrees to ~1e-15.
+_SAME_PLANE = 1e-5
+#: An occluder with a vertex farther than this (px) from the evidence region's origin is cut to
+#: the region (plus `_OCCLUDER_CUT_MARGIN_PX`) before its cast to int32 for `cv2.fillPoly`: 2^15,
+#: int32 over OpenCV's 16-bit fixed-point shift (beyond 2^31 the cast wraps and the occluder
+#: vanishes; long before, drawing a line of 2^30 px takes seconds).
+_MAX_OCCLUDER_PX = float(2 ** 15)
+#: The cut lies this far (px) outside the region: its edges, drawn 5 px wide, stay off the mask.
+_OCCLUDER_CUT_MARGIN_PX = 16.0
 
 
 @dataclass(frozen=True)
@@ -885,10 +897,14 @@ def _background_share(prob: _Problem, params, footprint, pts):
 
 
 def _check_inputs(image, camera, container, plane, options):
-    if not isinstance(camera, Camera):
-        raise DTypeError(f"`camera` must be a geolevel Camera, got {type(camera).__name__}")
-    if not isinstance(container, Container):
-        raise DTypeError(f"`container` must be a geolevel Container, got {type(container).__name__}")
+    as_instance("camera", camera, Camera, "geolevel Camera")
+    as_instance("container", container, Container, "geolevel Container")
+    return _check_scene(image, camera, plane, options)
+
+
+def _check_scene(image, camera, plane, options):
+    """The options; an error for a camera, plane or options of the wrong type, or an image of another size than the camera's."""
+    as_instance("camera", camera, Camera, "geolevel Camera")
     if not isinstance(plane, Plane):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
     opt = as_options("options", options, RefineOptions)
@@ -899,8 +915,25 @@ def _check_inputs(image, camera, container, plane, options):
     return opt
 
 
+def _as_list(name, value, what, array_ndim=None):
+    """``value`` as a list, or an error naming ``name``: a sequence, or an array of ``array_ndim`` dimensions taken apart
+    along its first axis (boxes ``(N, 4)``, poses ``(N, 4, 4)``); not None, a string or a lone item."""
+    if array_ndim is not None and isinstance(value, np.ndarray) and value.ndim == array_ndim:
+        return list(value)
+    return list(as_sequence(name, value, what))
+
+
 def _as_plane_pose(initial, plane, container) -> PlanePose:
     if isinstance(initial, PlanePose):
+        # Its own plane frame places it: one of another plane would be fitted off ``plane``.
+        C, D = initial.camera_from_plane, plane_frame(plane)
+        turn = float(np.abs(C[:3, :3] - D[:3, :3]).max())
+        shift = float(np.linalg.norm(C[:3, 3] - D[:3, 3]))
+        if not (turn <= _SAME_PLANE and shift <= _SAME_PLANE):
+            angle = float(np.degrees(np.arccos(np.clip(C[:3, 2] @ plane.normal, -1.0, 1.0))))
+            raise InputError(f"`initial` is a PlanePose on another plane than `plane` (normals {angle:.3g} degrees apart, "
+                             f"its plane's origin {plane.distance(C[None, :3, 3])[0] * 1e3:.3g} mm off `plane`): build it "
+                             "on `plane`, or pass its camera_from_container to be set down on `plane`")
         return initial
     if isinstance(initial, np.ndarray) or isinstance(initial, (list, tuple)):
         return pose_on_plane(initial, plane, container)
@@ -932,7 +965,13 @@ def _occlusion_mask(evidence: EdgeEvidence, occluders):
     for k, poly in enumerate(occluders):
         p = as_points(f"occluders[{k}]", poly, 2)
         if len(p) >= 3:
-            q = np.round(p - np.array(evidence.origin)).astype(np.int32)
+            p = p - np.array(evidence.origin)
+            if np.abs(p).max() > _MAX_OCCLUDER_PX:
+                p = clip_polygon(p, (-_OCCLUDER_CUT_MARGIN_PX, -_OCCLUDER_CUT_MARGIN_PX, w + _OCCLUDER_CUT_MARGIN_PX,
+                                     h + _OCCLUDER_CUT_MARGIN_PX))
+            if len(p) < 3:
+                continue
+            q = np.round(p).astype(np.int32)
             cv2.fillPoly(m, [q], 1)
             cv2.polylines(m, [q], True, 1, 5)  # a margin: the occluder's own edge is not ours
     return m.astype(bool) if m.any() else None
@@ -959,15 +998,17 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
         The support plane in the camera frame (`Plane.from_camera_from_world`,
         `fit_plane_from_depth`).
     initial : PlanePose or (4, 4) array
-        The initial guess: a `PlanePose` (from `pose_from_position`, `pose_from_box`...) or a
-        rough ``camera_from_container``, set down on the plane by `pose_on_plane`. Its rest
-        orientation (standing, lying, tilted) is kept; only ``(x, y, yaw)`` are refined.
+        The initial guess: a `PlanePose` on ``plane`` (from `pose_from_position`,
+        `pose_from_box`... with this plane) or a rough ``camera_from_container``, set down on
+        the plane by `pose_on_plane`. Its rest orientation (standing, lying, tilted) is kept;
+        only ``(x, y, yaw)`` are refined.
     options : RefineOptions
     evidence : EdgeEvidence, optional
         Precomputed `edge_evidence` of ``image`` (shared among containers); default: computed
         here over the search region.
     occluders : sequence of (M, 2) arrays
-        Image outlines of nearer objects: model points inside them are not used.
+        Image outlines of nearer objects (pixels, any size: cut to the image's neighbourhood):
+        model points inside them are not used.
 
     Returns
     -------
@@ -978,7 +1019,7 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
     ------
     DTypeError, InputError, ShapeError
         Wrong argument types, an image of another size than the camera's, a non-rigid initial
-        pose, malformed occluders.
+        pose or a `PlanePose` on another plane, malformed occluders.
 
     Examples
     --------
@@ -994,6 +1035,7 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
     """
     opt = _check_inputs(image, camera, container, plane, options)
     init = _as_plane_pose(initial, plane, container)
+    occluders = _as_list("occluders", occluders, "(M, 2) outline arrays")
     rest = init.plane_from_rest
     model = _Model(container, opt.segments)
     upright = float(np.arccos(np.clip(rest[2, 2], -1.0, 1.0))) < _UPRIGHT_RAD
@@ -1019,7 +1061,7 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
         raise DTypeError(f"`evidence` must be EdgeEvidence, got {type(evidence).__name__}")
     elif tuple(evidence.image_size) != (W, H):
         raise InputError(f"`evidence` is of a {evidence.image_size[0]}x{evidence.image_size[1]} image, the camera is {W}x{H}")
-    prob = _Problem(camera, model, evidence, init, opt, _occlusion_mask(evidence, list(occluders)))
+    prob = _Problem(camera, model, evidence, init, opt, _occlusion_mask(evidence, occluders))
 
     p = init.params
     first = prob.points(p)
@@ -1083,8 +1125,8 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
     camera : Camera
     containers : sequence of Container
     plane : Plane
-    initials : sequence of PlanePose or (4, 4) arrays
-        One initial guess per container.
+    initials : sequence of PlanePose or (4, 4) arrays, or (N, 4, 4) array
+        One initial guess per container (see `refine_pose`).
     options : RefineOptions
 
     Returns
@@ -1114,8 +1156,8 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
     >>> bool(abs(fits[1].yaw - 0.4) < np.radians(3.0))
     True
     """
-    cs = list(containers)
-    ins = list(initials)
+    cs = _as_list("containers", containers, "Containers")
+    ins = _as_list("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=3)
     if len(cs) != len(ins):
         raise InputError(f"`initials` must have one entry per container ({len(cs)}), got {len(ins)}")
     opt = _check_inputs(image, camera, cs[0] if cs else None, plane, options) if cs else as_options("options", options, RefineOptions)
@@ -1167,8 +1209,11 @@ def search_evidence(image, camera: Camera, containers, plane: Plane, initials, o
     those regions (several yaw starts, say).
     """
     opt = as_options("options", options, RefineOptions)
-    cs = list(containers)
-    poses = [_as_plane_pose(p, plane, c) for p, c in zip(initials, cs)]
+    cs = _as_list("containers", containers, "Containers")
+    ins = _as_list("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=3)
+    if len(cs) != len(ins):
+        raise InputError(f"`initials` must have one entry per container ({len(cs)}), got {len(ins)}")
+    poses = [_as_plane_pose(p, plane, c) for p, c in zip(ins, cs)]
     regions = [_search_region_px(camera, p, _Model(c, 16), opt) for p, c in zip(poses, cs)]
     boxes = [r for r in regions if r is not None and r[2] > 0 and r[3] > 0 and r[0] < camera.width and r[1] < camera.height]
     if not boxes:

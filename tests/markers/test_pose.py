@@ -136,6 +136,30 @@ def test_marker_pose_invalid_inputs():
         marker_pose(img, CAMERA, 1, 0.05, dictionary="5X5")
 
 
+@pytest.mark.parametrize(
+    "xy, cells, camera, error, message",
+    [
+        (None, 0, None, InputError, r"`cells` must be >= 1, got 0"),
+        (None, 6.0, None, DTypeError, r"`cells` must be an integer, got float 6.0"),
+        (np.full((4, 2), 50.0), 6, None, InputError,
+         r"`xy_in_image` must be the corners of a quadrilateral, got .*: two neighbouring ones coincide"),
+        ([[20, 20], [40, 40], [60, 60], [80, 80]], 6, None, InputError, r"`xy_in_image` must be the corners of a quadrilateral, .*no area"),
+        (np.full((4, 2), np.nan), 6, None, InputError, r"`xy_in_image` must be finite, got 8 non-finite values"),
+        ("xy", 6, None, DTypeError, r"`xy_in_image` must be a numeric array"),
+        ([[20.6, 20.4], [78.6, 20.6], [78.5, 78.7]], 6, None, ShapeError, r"`xy_in_image` must be a \(4, 2\) array .*got shape \(3, 2\)"),
+        (None, 6, "cam", DTypeError, r"`camera` must be a Camera, got str"),
+    ],
+)
+def test_refine_marker_corners_invalid_inputs(xy, cells, camera, error, message):
+    # Regressions: these escaped as ZeroDivisionError, "arange: cannot compute length", a reshape
+    # error and an AttributeError.
+    img = marker_image(3, "DICT_4X4_50", side_px=60, margin_px=20)
+    good = np.array([[20.6, 20.4], [78.6, 20.6], [78.5, 78.7], [20.3, 78.4]])
+    cam = Camera.from_intrinsics(100, 100, 49.5, 49.5, 100, 100)
+    with pytest.raises(error, match=message):
+        refine_marker_corners(img, good if xy is None else xy, cam if camera is None else camera, cells)
+
+
 def test_marker_image():
     img = marker_image(0, "DICT_5X5_100", side_px=70, margin_px=5)
     assert img.shape == (80, 80) and img.dtype == np.uint8

@@ -5,7 +5,7 @@ import pytest
 
 from geolevel import Camera
 from geolevel.container import box, cylinder
-from geolevel.errors import InputError
+from geolevel.errors import DTypeError, InputError
 from geolevel.pose import Plane, pose_from_position
 from geolevel.pose.chain import pose_errors, poses_from_boxes
 from geolevel.pose.refine import RefineOptions
@@ -63,6 +63,30 @@ def test_one_box_per_container():
     c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
     with pytest.raises(InputError, match="one entry per container"):
         poses_from_boxes(np.zeros((480, 640, 3), np.uint8), CAM, [c, c], TABLE, [[1, 2, 3, 4]])
+
+
+def test_the_image_is_checked_against_the_camera():
+    # Regression: an image of another size surfaced as an error about `roi`, never passed.
+    c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    with pytest.raises(InputError, match=r"`image` is 640x100, the camera is 640x480"):
+        poses_from_boxes(np.zeros((100, 640, 3), np.uint8), CAM, [c], TABLE, [[290, 150, 60, 100]])
+
+
+def test_sequence_arguments_are_checked():
+    # Regression: None escaped as a bare TypeError, and a lone rest was split into letters.
+    c = cylinder("b", outer_radius=0.03, height=0.09, wall=0.002, bottom=0.003)
+    img = np.full((480, 640, 3), 80, np.uint8)
+    off = [300, -400, 40, 60]  # above the horizon: no start, no fit
+    with pytest.raises(DTypeError, match=r"`containers` must be a sequence \(list or tuple\) of Containers, got NoneType"):
+        poses_from_boxes(img, CAM, None, TABLE, [off])
+    with pytest.raises(DTypeError, match=r"`boxes` must be a sequence \(list or tuple\) of \[x, y, w, h\] boxes, got NoneType"):
+        poses_from_boxes(img, CAM, [c], TABLE, None)
+    with pytest.raises(DTypeError, match="`rests` must be a sequence .* got str"):
+        poses_from_boxes(img, CAM, [c], TABLE, [off], rests="standing")
+    with pytest.raises(DTypeError, match="`plane` must be a geolevel.pose.Plane"):
+        poses_from_boxes(img, CAM, [c], None, [off])
+    [fit] = poses_from_boxes(img, CAM, [c], TABLE, np.array([off]), rests=("standing",))  # an (N, 4) array of boxes
+    assert fit.status == "no_start"
 
 
 def test_pose_errors_name_a_pose_that_is_not_one():

@@ -131,6 +131,23 @@ def test_fully_hidden_container_is_occluded(rng):
     assert fit.status == "occluded" and "visible" in fit.reason
 
 
+@pytest.mark.parametrize("size", [1e4, 3e9, 1e300])
+def test_a_huge_occluder_still_hides_what_it_covers(rng, size):
+    # Regression: vertices beyond int32 wrapped in the cast for cv2.fillPoly and the occluder vanished.
+    truth = pose_from_position([0.0, 0.5], TABLE, BEAKER)
+    img = _draw([(BEAKER, truth)], rng)
+    cover = np.array([[-size, -size], [size, -size], [size, size], [-size, size]])
+    fit = refine_pose(img, CAM, BEAKER, TABLE, truth, occluders=[cover])
+    assert fit.status == "occluded" and "visible" in fit.reason
+    # Cut exactly, not clamped: a polygon reaching far off the image, left of the beaker's
+    # centre, hides about half of its outline.
+    u = CAM.project(truth.camera_from_container[None, :3, 3])[0, 0]
+    left = np.array([[-size, -size], [u, -size], [u, size], [-size, size]])
+    whole = refine_pose(img, CAM, BEAKER, TABLE, truth).n_points
+    half = refine_pose(img, CAM, BEAKER, TABLE, truth, occluders=[left]).n_points
+    assert 0.3 * whole < half < 0.7 * whole
+
+
 def test_shared_evidence_gives_the_same_fit(rng):
     truth = pose_from_position([0.0, 0.5], TABLE, BEAKER)
     img = _draw([(BEAKER, truth)], rng)
@@ -166,6 +183,40 @@ def test_invalid_inputs_raise():
         refine_poses(img, CAM, [BEAKER, BEAKER], TABLE, [guess])
     with pytest.raises(ShapeError, match="occluders\\[0\\]"):
         refine_pose(img, CAM, BEAKER, TABLE, guess, occluders=[np.zeros((4, 3))])
+
+
+def test_a_plane_pose_on_another_plane_is_refused(rng):
+    # Regression: the PlanePose's own plane was used and `plane` ignored: an ok pose 3 mm off the table.
+    truth = pose_from_position([0.0, 0.5], TABLE, BEAKER)
+    img = _draw([(BEAKER, truth)], rng)
+    other = Plane([0.0, -np.cos(0.55), -np.sin(0.55)], 0.28)
+    guess = pose_from_position([0.005, 0.5], other, BEAKER)
+    with pytest.raises(InputError, match=r"`initial` is a PlanePose on another plane than `plane` \(normals 2.86 degrees apart"):
+        refine_pose(img, CAM, BEAKER, TABLE, guess)
+    with pytest.raises(InputError, match="on another plane"):
+        refine_poses(img, CAM, [BEAKER], TABLE, [guess])
+    # Its camera_from_container is set down on `plane`; the same plane built anew is the same plane.
+    fit = refine_pose(img, CAM, BEAKER, TABLE, guess.camera_from_container)
+    T = fit.camera_from_container
+    v = BEAKER.outer_mesh(96)[0]
+    assert fit.ok and abs(TABLE.distance(v @ T[:3, :3].T + T[:3, 3]).min()) < 1e-5  # its lowest point on the table
+    assert refine_pose(img, CAM, BEAKER, Plane(list(TABLE.normal), TABLE.offset), truth).ok
+
+
+def test_sequence_arguments_are_checked():
+    # Regression: None escaped as a bare "'NoneType' object is not iterable".
+    guess = pose_from_position([0.0, 0.5], TABLE, BEAKER)
+    img = np.zeros((480, 640, 3), np.uint8)
+    with pytest.raises(DTypeError, match=r"`initials` must be a sequence \(list or tuple\) of PlanePoses or \(4, 4\) arrays, got NoneType"):
+        refine_poses(img, CAM, [BEAKER], TABLE, None)
+    with pytest.raises(DTypeError, match="`containers` must be a sequence .* got NoneType"):
+        refine_poses(img, CAM, None, TABLE, [guess])
+    with pytest.raises(DTypeError, match="`occluders` must be a sequence .* got NoneType"):
+        refine_pose(img, CAM, BEAKER, TABLE, guess, occluders=None)
+    with pytest.raises(DTypeError, match="`occluders` must be a sequence .* got ndarray"):  # one outline, not a list of them
+        refine_pose(img, CAM, BEAKER, TABLE, guess, occluders=np.zeros((4, 2)))
+    away = pose_from_position([2.0, 0.5], TABLE, BEAKER).camera_from_container
+    assert [f.status for f in refine_poses(img, CAM, [BEAKER, BEAKER], TABLE, np.stack([away, away]))] == ["out_of_view"] * 2
 
 
 def test_options_are_validated():
