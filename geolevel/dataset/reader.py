@@ -25,13 +25,17 @@ from ..container import Container, from_spec
 from ..conventions import ML_PER_M3, MM_PER_M, pose_from_bop
 from ..errors import DatasetError, GeolevelError, MissingFileError
 from ..tolerances import DEPTH_SCALE_M_MAX
-from ..transforms import as_rigid
+from ..transforms import as_rigid, invert
 from .dtld import contact_line_from_label, parse_label
 from .files import read_depth_raw, read_json, read_rgb
 from .records import Frame, Instance, LiquidTruth
 
 SPLITS = ("train", "val", "test")
 LIQUID_FILES = ("scene_gt_liquid.json", "liquid_label/scene_gt_liquid.json")
+
+#: How far (mm) ``liquid_h`` may reach above the top of the container's cavity along up: water
+#: stands a few mm above a brimful glass's rim (surface tension; its capillary length is 2.7 mm).
+LIQUID_ABOVE_TOP_MM = 5.0
 
 
 def load_containers(models_dir) -> dict[int, Container]:
@@ -191,6 +195,7 @@ class Dataset:
             raise DatasetError(f"{src}: obj_id {obj_id} is not described in {self.root / 'models' / 'containers.json'}")
         container = self.containers[obj_id]
         camera_from_container = camera_from_model @ container.model_from_container
+        _check_camera_outside(container, camera_from_container, src)
         up = camera_from_world[:3, 2].copy() if camera_from_world is not None else camera_from_container[:3, 2].copy()
         truth = None
         if liquid_list is not None:
@@ -201,6 +206,7 @@ class Dataset:
                 raise
             except (TypeError, ValueError) as err:  # a field of the wrong type: "abc" for a number...
                 raise DatasetError(f"{lsrc}: {err}") from err
+            _check_height_in_cavity(truth.height, container, camera_from_container[:3, :3].T @ up, lsrc)
         info = info_list[gt_idx] if isinstance(info_list, list) and gt_idx < len(info_list) else {}
         return Instance(gt_idx, obj_id, container, camera_from_container, up, truth, info)
 
@@ -227,6 +233,26 @@ class Dataset:
         return raw * scale / MM_PER_M
 
 
+def _check_camera_outside(container, camera_from_container, src):
+    """An error naming ``src`` when the pose puts the camera inside the container: ``cam_t_m2c`` in metres, not mm."""
+    centre = invert(camera_from_container)[:3, 3]
+    hits = container.intersect_outer(centre[None, :], np.array([[0.0, 0.0, 1.0]]))
+    if hits.hit[0] and hits.t_near[0] <= 0 <= hits.t_far[0]:
+        raise DatasetError(f"{src}: `cam_R_m2c/cam_t_m2c` puts the camera inside the container (its origin "
+                           f"{np.linalg.norm(camera_from_container[:3, 3]) * MM_PER_M:.3g} mm away): `cam_t_m2c` is in mm, not metres")
+
+
+def _check_height_in_cavity(height, container, up_in_container, src):
+    """An error naming ``src`` when ``liquid_h`` is above the container's cavity along up (its extent along up, plus a slack).
+
+    Not its brim (`Container.max_height`): a written dataset may hold liquid in a container posed upside down.
+    """
+    lo, hi = container.cavity.support(up_in_container)
+    if height * MM_PER_M > (hi - lo) * MM_PER_M + LIQUID_ABOVE_TOP_MM:
+        raise DatasetError(f"{src}: `liquid_h` {height * MM_PER_M:g} mm is above the top of the cavity of {container.name!r} "
+                           f"({(hi - lo) * MM_PER_M:.1f} mm along up from its inner bottom): `liquid_h` is in mm")
+
+
 def _obj_id(value, src=None) -> int:
     """An obj_id: an integer (a JSON 6.0 too), not a bool or 6.7; the error names ``src`` if given."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer)) or not math.isfinite(value) or float(value) != int(value):
@@ -241,9 +267,9 @@ def _truth(entry, src, obj_id) -> LiquidTruth:
         raise DatasetError(f"{src}: `liquid_h` is missing")
     if "obj_id" in entry and _obj_id(entry["obj_id"], src) != obj_id:
         raise DatasetError(f"{src}: obj_id {entry['obj_id']} differs from scene_gt.json's {obj_id}")
-    h = float(entry["liquid_h"])
-    if not np.isfinite(h) or h < 0:
-        raise DatasetError(f"{src}: `liquid_h` must be a finite height >= 0 mm, got {entry['liquid_h']!r}")
+    h = entry["liquid_h"]
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or h < 0:
+        raise DatasetError(f"{src}: `liquid_h` must be a finite height >= 0 mm, got {h!r}")
     label = parse_label(entry.get("liquid_label", {}), source=src)
     if "contact_line" in entry:
         cl = np.asarray(entry["contact_line"], dtype=np.float64)
@@ -258,7 +284,7 @@ def _truth(entry, src, obj_id) -> LiquidTruth:
         raise DatasetError(f"{src}: `volume_ml` must be a finite volume >= 0 mL, got {vol!r}")
     known = {"obj_id", "liquid_h", "liquid_label", "contact_line", "volume_ml", "liquid", "visible"}
     return LiquidTruth(
-        height=h / MM_PER_M,
+        height=float(h) / MM_PER_M,
         volume=None if vol is None else float(vol) / ML_PER_M3,
         label=label,
         contact_line=cl,

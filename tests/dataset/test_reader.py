@@ -371,13 +371,17 @@ def test_bad_liquid_entries(written, change, message):
         (
             "scene_gt_liquid.json",
             lambda d: d["0"][0].update(liquid_h="high"),
-            r"scene_gt_liquid.json \[0\]\[0\]: could not convert",
+            r"scene_gt_liquid.json \[0\]\[0\]: `liquid_h` must be a finite height >= 0 mm, got 'high'",
         ),
         (
             "scene_gt_liquid.json",
             lambda d: d["0"][0].update(liquid_h=None),
-            r"scene_gt_liquid.json \[0\]\[0\]: float\(\) argument",
+            r"scene_gt_liquid.json \[0\]\[0\]: `liquid_h` must be a finite height >= 0 mm, got None",
         ),
+        # Regressions: a number in a string, a bool and a list were read as heights (56, 1, error).
+        ("scene_gt_liquid.json", lambda d: d["0"][0].update(liquid_h="56"), r"\[0\]\[0\]: `liquid_h` must be a finite height >= 0 mm, got '56'"),
+        ("scene_gt_liquid.json", lambda d: d["0"][0].update(liquid_h=True), r"\[0\]\[0\]: `liquid_h` must be a finite height >= 0 mm, got True"),
+        ("scene_gt_liquid.json", lambda d: d["0"][0].update(liquid_h=[56]), r"\[0\]\[0\]: `liquid_h` must be a finite height >= 0 mm, got \[56\]"),
         (
             "scene_gt_liquid.json",
             lambda d: d["0"][0].update(volume_ml="x"),
@@ -400,6 +404,34 @@ def test_wrong_json_types_name_the_file(written, fname, change, message):
     root, _, _ = written
     edit_json(scene(root) / fname, change)
     with pytest.raises(DatasetError, match=message):
+        read_all(root)
+
+
+def test_liquid_above_the_cavity_is_refused(written):
+    # Regression: 5000 mm in a 95 mm beaker was read and scored as a 5 m error. The bound is the
+    # cavity's extent along the instance's up, not its brim: the written data holds liquid in
+    # beakers posed upside down (brim height 0 along up), and reads.
+    root, containers, _ = written
+    inst = next(Dataset(root).frames("test", load_images=False)).instances[0]
+    up_in = inst.camera_from_container[:3, :3].T @ inst.up_in_camera
+    assert inst.container.name == "beaker" and inst.container.max_height(up_in) == 0.0  # upside down, with liquid
+    lo, hi = containers[1].cavity.support(up_in)
+    edit_json(scene(root) / "scene_gt_liquid.json", lambda d: d["0"][0].update(liquid_h=(hi - lo) * 1e3 + 4.0))
+    read_all(root)  # within the slack of a brimful glass
+    edit_json(scene(root) / "scene_gt_liquid.json", lambda d: d["0"][0].update(liquid_h=5000.0))
+    with pytest.raises(DatasetError, match=r"scene_gt_liquid.json \[0\]\[0\]: `liquid_h` 5000 mm is above the top of the cavity "
+                                           r"of 'beaker' \(\d+\.\d mm along up from its inner bottom\): `liquid_h` is in mm"):
+        read_all(root)
+
+
+def test_pose_in_metres_names_the_file_and_instance(written):
+    # Regression: `cam_t_m2c` in metres put the camera inside the container, and only the
+    # estimator said so, naming neither the file nor the instance.
+    root, containers, _ = written
+    inside = containers[1].model_from_container @ np.array([0.0, 0.0, 0.04, 1.0])  # 40 mm up the beaker's axis
+    edit_first_gt(root, lambda g: g.update(cam_R_m2c=[1, 0, 0, 0, 1, 0, 0, 0, 1], cam_t_m2c=(-inside[:3] * 1e3).tolist()))
+    with pytest.raises(DatasetError, match=r"scene_gt.json \[0\]\[0\]: `cam_R_m2c/cam_t_m2c` puts the camera inside the container "
+                                           r"\(its origin 40 mm away\): `cam_t_m2c` is in mm, not metres"):
         read_all(root)
 
 
