@@ -47,14 +47,19 @@ def cmd_estimate(args) -> int:
     """Levels of the given containers in one image, as JSON, and an overlay."""
     from .. import catalog
     from ..camera import load_camera
-    from ..dataset.files import read_rgb, write_rgb
+    from ..dataset.files import image_output_path, output_path, read_rgb, write_rgb
     from ..errors import InputError
-    from ..estimate import estimate_levels
+    from ..estimate import estimate_level
+    from ..estimate.api import outlines_by_depth
     from ..estimate.result import NO_POSE, failure
     from .pose_args import make_detector, parse_pose, resolve_poses, support_plane
 
     if len(args.container) != len(args.pose):
         raise InputError(f"give one --pose per --container: got {len(args.container)} containers and {len(args.pose)} poses")
+    if args.json:  # the outputs before the run, not after it
+        output_path(args.json)
+    if args.overlay:
+        image_output_path(args.overlay)
     camera = load_camera(args.camera)
     image = read_rgb(args.image)
     if image.shape[:2] != (camera.height, camera.width):
@@ -63,11 +68,12 @@ def cmd_estimate(args) -> int:
     specs = [parse_pose(p) for p in args.pose]
     plane = support_plane(args, image, camera)
     resolved = resolve_poses(specs, containers, image, camera, plane, args.marker_dictionary, make_detector(args))
-    up = np.asarray(args.up, dtype=float) if args.up else next((u for T, u, _ in resolved if T is not None and u is not None), None)
     posed = [k for k, (T, _, _) in enumerate(resolved) if T is not None]
     ests = [failure(NO_POSE, resolved[k][2]) for k in range(len(containers))]
-    for k, e in zip(posed, estimate_levels(image, camera, [(containers[k], resolved[k][0]) for k in posed], up)):
-        ests[k] = e
+    # Each container's own up (`--up`, else `resolve_poses`'), nearer ones hiding farther ones.
+    for k, (occ, far) in zip(posed, outlines_by_depth(camera, [(containers[k], resolved[k][0]) for k in posed])):
+        up = np.asarray(args.up, dtype=float) if args.up else resolved[k][1]
+        ests[k] = estimate_level(image, camera, containers[k], resolved[k][0], up, occluders=occ, behind=far)
     out = {"image": str(args.image), "results": [
         {**_result_dict(c, e), "camera_from_container_mm": None if r[0] is None else _pose_mm(r[0])}
         for c, e, r in zip(containers, ests, resolved)]}
@@ -193,7 +199,8 @@ def register(sub) -> None:
                    help="per --container: a pose file (JSON, mm), fit:X,Y,W,H[:lying] (refine on the support plane from a box "
                         "around it, needs --plane) or marker:ID:LENGTH_MM[:OFFSET.json] (an ArUco marker on it)")
     s.add_argument("--up", type=float, nargs=3, metavar=("X", "Y", "Z"),
-                   help="up in the camera frame (default: the support plane's normal, else the pose file's, else the container axis)")
+                   help="up in the camera frame (default, per container: the support plane's normal, else its pose file's "
+                        "up_in_camera, else its own axis)")
     s.add_argument("--plane", help="support plane: depth (needs --depth), board (needs --board...) or a plane file (JSON)")
     s.add_argument("--depth", help="16-bit depth image of the same camera, for --plane depth")
     s.add_argument("--depth-scale", type=float, default=1.0, help="depth units in mm (default 1)")

@@ -14,6 +14,12 @@
 
 ``--plane``: ``depth`` (with ``--depth``), ``board`` (a ChArUco board lying on the table, with
 ``--board`` and its sizes) or a plane file (`geolevel.pose.plane_file`).
+
+Up (gravity's opposite) is chosen per container: ``--up`` if given, else the support plane's
+normal (with ``--plane``), else the ``up_in_camera`` of the container's own pose file, else
+the container's own axis (upright). The plane comes first: it is measured in this image (a
+level table's normal is up), while a pose file's up was written with the pose, and one pose
+file's up is not lent to another container.
 """
 
 from __future__ import annotations
@@ -79,13 +85,29 @@ def parse_pose(text: str) -> PoseSpec:
     return PoseSpec("file", path=Path(text))
 
 
+def input_file(path, what: str) -> Path:
+    """``path`` as a file to read, or an error naming it when it is a folder (its absence is the reader's to report).
+
+    Examples
+    --------
+    >>> input_file("/", "pose file")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: pose file / is a folder, not a file
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{what} {path} is a folder, not a file")
+    return path
+
+
 def load_offset(path) -> np.ndarray:
     """``container_from_marker`` (4, 4, m) from an offset file."""
     from ..conventions import MM_PER_M
     from ..jsonfile import read_json
     from ..transforms import as_rigid
 
-    data = read_json(Path(path), what="marker offset file")
+    data = read_json(input_file(path, "marker offset file"), what="marker offset file")
     if not isinstance(data, dict) or set(data) != {"container_from_marker"}:
         raise DatasetError(f"{path}: must be an object with only `container_from_marker` (16 floats, mm)")
     try:
@@ -128,7 +150,7 @@ def support_plane(args, image, camera):
     else:
         from ..pose.plane_file import load_plane
 
-        return load_plane(args.plane)
+        return load_plane(input_file(args.plane, "plane file"))
     if not fit.ok:
         raise InputError(f"`--plane {args.plane}`: no support plane ({fit.status}: {fit.reason})")
     return fit.plane
@@ -164,7 +186,11 @@ def make_detector(args):
 
 
 def resolve_poses(specs, containers, image, camera, plane, dictionary: str, detector=None):
-    """Per container ``(camera_from_container or None, up_in_camera or None, reason)`` for its spec."""
+    """Per container ``(camera_from_container or None, up_in_camera or None, reason)`` for its spec.
+
+    ``up_in_camera`` is the support plane's normal when there is a plane, else that of the
+    container's pose file (None when it has none, or for a marker: the container's own axis).
+    """
     from ..conventions import mm_to_m
     from ..pose.chain import poses_from_boxes
     from ..pose_file import load_pose
@@ -175,8 +201,8 @@ def resolve_poses(specs, containers, image, camera, plane, dictionary: str, dete
         raise InputError("`--pose fit:...` refines the pose on the support plane: give `--plane depth|board|FILE`")
     for k, s in enumerate(specs):
         if s.kind == "file":
-            T, up = load_pose(s.path)
-            out[k] = (T, up, "")
+            T, up = load_pose(input_file(s.path, "pose file"))
+            out[k] = (T, up if plane is None else plane.normal, "")
         elif s.kind == "marker":
             from ..markers.pose import marker_pose
 

@@ -91,6 +91,51 @@ def test_estimate_needs_a_pose_per_container(fixture_frame, capsys):
     assert "one --pose per --container" in capsys.readouterr().err
 
 
+def test_estimate_up_is_each_containers_plane_first(fixture_frame, tmp_path):
+    # Regressions: with `--pose FILE --plane P` the plane's normal was never used (a pose file's
+    # up won, else the container axis), and the first container's up was lent to all of them.
+    from geolevel.pose import Plane
+    from geolevel.pose.plane_file import save_plane
+    from geolevel.transforms import rotation_about
+
+    frame, image, cam, poses = fixture_frame
+    tilted = rotation_about([0.0, 0.0, 1.0], np.radians(20.0)) @ frame.up_in_camera
+    save_plane(tmp_path / "tilted.json", Plane(tilted, 0.01))
+    files = {}
+    for name, inst, up in (("a_noup", 0, None), ("a_up", 0, frame.up_in_camera), ("a_tilted", 0, tilted), ("b_noup", 1, None)):
+        files[name] = tmp_path / f"{name}.json"
+        save_pose(files[name], frame.instances[inst].camera_from_container, up)
+    names = [i.container.name for i in frame.instances[:2]]
+
+    def run(*poses, extra=()):
+        args = ["estimate", str(image), "--camera", str(cam), "--json", str(tmp_path / "out.json"), *extra]
+        for c, p in zip(names, poses):
+            args += ["--container", c, "--pose", str(files[p])]
+        assert main(args) == 0
+        return [(r["status"], r["liquid_h_mm"], r["reason"]) for r in json.loads((tmp_path / "out.json").read_text())["results"]]
+
+    by_up = run("a_noup", extra=["--up", *map(str, tilted)])
+    assert by_up != run("a_noup")  # the tilt matters
+    assert run("a_noup", extra=["--plane", str(tmp_path / "tilted.json")]) == by_up
+    assert run("a_up", extra=["--plane", str(tmp_path / "tilted.json")]) == by_up  # the plane before the pose file's up
+    # Container b has no up of its own: it takes its own axis, not container a's tilted up.
+    assert run("a_tilted", "b_noup")[1] == run("a_noup", "b_noup")[1]
+
+
+def test_estimate_checks_its_inputs_and_outputs_first(fixture_frame, tmp_path, capsys):
+    # Regressions: a folder as a pose file was "does not exist", and a bad --overlay was found
+    # only after the JSON was written.
+    frame, image, cam, poses = fixture_frame
+    args = ["estimate", str(image), "--camera", str(cam), "--container", frame.instances[0].container.name]
+    assert main(args + ["--pose", str(tmp_path)]) == 2
+    assert f"pose file {tmp_path} is a folder, not a file" in capsys.readouterr().err
+    out = tmp_path / "out.json"
+    assert main(args + ["--pose", str(poses[0]), "--json", str(out), "--overlay", str(tmp_path / "ov.xyz")]) == 2
+    assert "ov.xyz: no image format for the extension '.xyz'" in capsys.readouterr().err and not out.exists()
+    assert main(args + ["--pose", str(poses[0]), "--json", str(tmp_path)]) == 2
+    assert "is a folder: give a file path to write" in capsys.readouterr().err
+
+
 def test_pose_file_round_trip_and_errors(tmp_path):
     T = np.eye(4)
     T[:3, 3] = [0.01, -0.02, 0.5]
