@@ -179,14 +179,19 @@ def test_no_glass_and_the_command(tmp_path):
     assert (tmp_path / "ov.png").is_file()
 
 
-def test_the_command_without_a_plane_is_image_only(tmp_path):
+def _glasses_args(tmp_path, *extra):
+    """The parsed ``geolevel glasses`` command on a drawn glass saved in ``tmp_path``, with ``extra`` options."""
     img, box, _ = _drawn_glass()
     write_rgb(tmp_path / "img.png", img)
     save_camera(tmp_path / "cam.json", CAM)
     p = argparse.ArgumentParser()
     glasses_cmds.register(p.add_subparsers(dest="command"))
-    args = p.parse_args(["glasses", str(tmp_path / "img.png"), "--camera", str(tmp_path / "cam.json"), "--box", *map(str, box),
-                         "--json", str(tmp_path / "out.json")])
+    return p.parse_args(["glasses", str(tmp_path / "img.png"), "--camera", str(tmp_path / "cam.json"), "--box", *map(str, box),
+                         "--json", str(tmp_path / "out.json"), *extra])
+
+
+def test_the_command_without_a_plane_is_image_only(tmp_path):
+    args = _glasses_args(tmp_path)
     assert args.func(args) == 0
     out = json.loads((tmp_path / "out.json").read_text())["glasses"][0]
     assert out["status"] == "image_only"
@@ -196,13 +201,7 @@ def test_the_command_without_a_plane_is_image_only(tmp_path):
 
 
 def test_the_command_checks_its_overlay_before_any_output(tmp_path, capsys):
-    img, box, _ = _drawn_glass()
-    write_rgb(tmp_path / "img.png", img)
-    save_camera(tmp_path / "cam.json", CAM)
-    p = argparse.ArgumentParser()
-    glasses_cmds.register(p.add_subparsers(dest="command"))
-    args = p.parse_args(["glasses", str(tmp_path / "img.png"), "--camera", str(tmp_path / "cam.json"), "--box", *map(str, box),
-                         "--json", str(tmp_path / "out.json"), "--overlay", str(tmp_path / "ov.txt")])
+    args = _glasses_args(tmp_path, "--overlay", str(tmp_path / "ov.txt"))
     with pytest.raises(DatasetError, match=r"ov.txt: no image format for the extension '.txt'"):
         args.func(args)
     assert not (tmp_path / "out.json").exists() and capsys.readouterr().out == ""   # nothing written first
