@@ -28,7 +28,7 @@ from .camera import Camera
 from .container import TOP, Container
 from .errors import InputError
 from .physics import refract
-from .tolerances import RAY_T_MIN_M
+from .tolerances import RASTER_MAX_PX, RAY_T_MIN_M
 from .transforms import apply, as_rigid, invert
 from .validate import as_direction, as_points, as_scalar
 
@@ -250,3 +250,17 @@ def clip_polygon(xy, box) -> np.ndarray:
         out[1::2], keep[1::2] = hit, cross
         p = out[keep]
     return p.reshape(-1, 2)
+
+
+def drawable_polygon(xy, box) -> np.ndarray:
+    """``xy`` as it is when OpenCV can draw it (all within `RASTER_MAX_PX`), else clipped to ``box``.
+
+    Examples
+    --------
+    >>> drawable_polygon([[0.0, 0.0], [5.0, 0.0], [5.0, 4.0]], (0, 0, 2, 2)).tolist()   # small: as it is
+    [[0.0, 0.0], [5.0, 0.0], [5.0, 4.0]]
+    >>> drawable_polygon([[-1e9, 0.0], [5.0, 0.0], [5.0, 4.0]], (0, 0, 10, 10)).round(3).tolist()
+    [[0.0, 0.0], [5.0, 0.0], [5.0, 4.0], [0.0, 4.0]]
+    """
+    p = np.asarray(xy, dtype=np.float64)
+    return p if len(p) == 0 or np.abs(p).max() <= RASTER_MAX_PX else clip_polygon(p, box)

@@ -18,6 +18,12 @@ VOLUME_ATOL_FRACTION = 1e-17
 #: entry holding less, or a known volume under it, is a unit mistake (m for mm, m^3 for mL).
 MIN_VOLUME_M3 = 1e-9
 
+#: Largest pixel coordinate (in magnitude) handed to OpenCV's drawing functions as it is: they
+#: hold points in fixed point with 16 fractional bits in int32, so 2^15 px is their range. Farther
+#: polygons are clipped first (`geolevel.projection.clip_polygon`); nearer ones are drawn
+#: unclipped, raster for raster as before (a clipped edge rasterises about a pixel apart).
+RASTER_MAX_PX = float(2 ** 15)
+
 #: Height (m) to which the volume->height inverse is solved: 1e-9 m = 1 nm, far below any
 #: camera's resolution, cheap for Brent's method.
 HEIGHT_XTOL_M = 1e-9

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -265,6 +265,31 @@ def as_sequence(name: str, value, what: str) -> tuple:
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
         raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {what}, got {type(value).__name__}")
     return tuple(value)
+
+
+def as_items(name: str, value, what: str, array_ndim: tuple = ()) -> list:
+    """``value`` as a list of items, or a `DTypeError` naming ``name``.
+
+    Any iterable but a string, bytes or a mapping (a list, tuple, set, generator); an array
+    whose number of dimensions is in ``array_ndim`` is taken apart along its first axis (boxes
+    ``(N, 4)``: 2; poses ``(N, 4, 4)``: 3); another array, None or a lone item is refused.
+
+    Examples
+    --------
+    >>> as_items("boxes", np.zeros((2, 4)), "[x, y, w, h] boxes", array_ndim=(2,))[1].tolist()
+    [0.0, 0.0, 0.0, 0.0]
+    >>> as_items("scenes", "000001", "scene names")
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `scenes` must be a sequence (list or tuple) of scene names, got str
+    """
+    if isinstance(value, np.ndarray):
+        if value.ndim in tuple(array_ndim):
+            return list(value)
+        raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {what}, got a {value.ndim}-d array")
+    if value is None or isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise DTypeError(f"`{name}` must be a sequence (list or tuple) of {what}, got {type(value).__name__}")
+    return list(value)
 
 
 def as_options(name: str, value, cls, default=None):

@@ -133,3 +133,14 @@ def test_choice():
     assert choice("mode", "dtld", ("strict", "dtld")) == "dtld"
     with pytest.raises(InputError, match=r"`mode` must be one of \['dtld', 'strict'\], got 'lax'"):
         choice("mode", "lax", ("strict", "dtld"))
+
+
+def test_as_items_takes_collections_and_arrays_of_the_given_dimensions():
+    from geolevel.validate import as_items
+
+    assert as_items("xs", (x for x in "ab"), "letters") == ["a", "b"]
+    assert as_items("xs", {3}, "numbers") == [3]
+    assert len(as_items("poses", np.zeros((2, 4, 4)), "poses", array_ndim=(3,))) == 2
+    for bad, got in ((None, "NoneType"), ("ab", "str"), ({"a": 1}, "dict"), (5, "int"), (np.zeros((2, 4)), "a 2-d array")):
+        with pytest.raises(DTypeError, match=f"`xs` must be a sequence .* got {got}"):
+            as_items("xs", bad, "things", array_ndim=(3,))

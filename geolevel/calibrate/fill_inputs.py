@@ -15,13 +15,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..camera import load_camera
 from ..conventions import ML_PER_M3
 from ..dataset.files import read_rgb
 from ..errors import DatasetError, DTypeError, MissingFileError
 from ..jsonfile import read_json
 from ..pose_file import load_pose
-from ..validate import as_instance, as_sequence
+from ..validate import as_instance, as_items
 from .fill import FillImage
 
 _ITEM_KEYS = {"image", "pose", "volume_ml", "camera"}
@@ -121,7 +123,8 @@ def images_from_dataset(dataset, split: str, container_name: str, scenes=None) -
     as_instance("container_name", container_name, str, "catalog name")
     if scenes is not None:
         # Scene folder names ("000001"): a bare string is one scene, not its characters.
-        scenes = (scenes,) if isinstance(scenes, str) else as_sequence("scenes", scenes, "scene folder names such as '000001'")
+        scenes = (scenes,) if isinstance(scenes, str) else as_items("scenes", scenes, "scene folder names such as '000001'", array_ndim=(1,))
+        scenes = [str(x) if isinstance(x, np.str_) else x for x in scenes]
         bad = [s for s in scenes if not isinstance(s, str)]
         if bad:
             raise DTypeError(f"`scenes` must be scene folder names such as '000001', got {bad[0]!r}")

@@ -55,13 +55,12 @@ import numpy as np
 
 from ..errors import InputError
 from ..transforms import as_rigid, rotation_about
-from ..validate import as_options
+from ..validate import as_items, as_options
 from .initial import box_start, pose_from_box
 from .refine import (
     WEAK_EVIDENCE,
     PoseRefinement,
     RefineOptions,
-    _as_list,
     _check_scene,
     outline_in_front,
     refine_pose,
@@ -109,9 +108,9 @@ def poses_from_boxes(image, camera, containers, plane, boxes, rests=None, option
         another size than the camera's, not one box and rest per container, a malformed box.
     """
     _check_scene(image, camera, plane, options)
-    containers = _as_list("containers", containers, "Containers")
-    boxes = _as_list("boxes", boxes, "[x, y, w, h] boxes", array_ndim=2)
-    rests = ["standing"] * len(containers) if rests is None else _as_list("rests", rests, '"standing", "lying" or (3, 3) rotations')
+    containers = as_items("containers", containers, "Containers")
+    boxes = as_items("boxes", boxes, "[x, y, w, h] boxes", array_ndim=(2,))
+    rests = ["standing"] * len(containers) if rests is None else as_items("rests", rests, '"standing", "lying" or (3, 3) rotations', array_ndim=(1, 3))
     if not (len(boxes) == len(rests) == len(containers)):
         raise InputError(f"`boxes` and `rests` must have one entry per container ({len(containers)}), "
                          f"got {len(boxes)} and {len(rests)}")

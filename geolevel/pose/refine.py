@@ -61,10 +61,10 @@ from ..camera import Camera, project_points
 from ..container import Container
 from ..container.solids import BoxSolid, FrustumSolid
 from ..errors import DTypeError, InputError
-from ..projection import clip_polygon
+from ..projection import drawable_polygon
 from ..tolerances import MIN_DEPTH_M
 from ..transforms import as_rigid
-from ..validate import as_bool, as_image, as_instance, as_int, as_options, as_points, as_scalar, as_sequence
+from ..validate import as_bool, as_image, as_instance, as_int, as_items, as_options, as_points, as_scalar
 from .initial import PlanePose, plane_frame, plane_motion, pose_on_plane
 from .plane import Plane
 
@@ -95,12 +95,8 @@ MAX_GRID_CELLS = 20000
 #: this (in each rotation entry, about rad, and in the origin, m): 10 um is a hundredth of a
 #: pixel at 0.5 m and f = 600 px, and a plane rebuilt from a file or a copy agrees to ~1e-15.
 _SAME_PLANE = 1e-5
-#: An occluder with a vertex farther than this (px) from the evidence region's origin is cut to
-#: the region (plus `_OCCLUDER_CUT_MARGIN_PX`) before its cast to int32 for `cv2.fillPoly`: 2^15,
-#: int32 over OpenCV's 16-bit fixed-point shift (beyond 2^31 the cast wraps and the occluder
-#: vanishes; long before, drawing a line of 2^30 px takes seconds).
-_MAX_OCCLUDER_PX = float(2 ** 15)
-#: The cut lies this far (px) outside the region: its edges, drawn 5 px wide, stay off the mask.
+#: An occluder beyond OpenCV's range (`RASTER_MAX_PX`) is cut this far (px) outside the
+#: evidence region: its edges, drawn 5 px wide, stay off the mask.
 _OCCLUDER_CUT_MARGIN_PX = 16.0
 
 
@@ -915,14 +911,6 @@ def _check_scene(image, camera, plane, options):
     return opt
 
 
-def _as_list(name, value, what, array_ndim=None):
-    """``value`` as a list, or an error naming ``name``: a sequence, or an array of ``array_ndim`` dimensions taken apart
-    along its first axis (boxes ``(N, 4)``, poses ``(N, 4, 4)``); not None, a string or a lone item."""
-    if array_ndim is not None and isinstance(value, np.ndarray) and value.ndim == array_ndim:
-        return list(value)
-    return list(as_sequence(name, value, what))
-
-
 def _as_plane_pose(initial, plane, container) -> PlanePose:
     if isinstance(initial, PlanePose):
         # Its own plane frame places it: one of another plane would be fitted off ``plane``.
@@ -966,8 +954,7 @@ def _occlusion_mask(evidence: EdgeEvidence, occluders):
         p = as_points(f"occluders[{k}]", poly, 2)
         if len(p) >= 3:
             p = p - np.array(evidence.origin)
-            if np.abs(p).max() > _MAX_OCCLUDER_PX:
-                p = clip_polygon(p, (-_OCCLUDER_CUT_MARGIN_PX, -_OCCLUDER_CUT_MARGIN_PX, w + _OCCLUDER_CUT_MARGIN_PX,
+            p = drawable_polygon(p, (-_OCCLUDER_CUT_MARGIN_PX, -_OCCLUDER_CUT_MARGIN_PX, w + _OCCLUDER_CUT_MARGIN_PX,
                                      h + _OCCLUDER_CUT_MARGIN_PX))
             if len(p) < 3:
                 continue
@@ -1035,7 +1022,7 @@ def refine_pose(image, camera: Camera, container: Container, plane: Plane, initi
     """
     opt = _check_inputs(image, camera, container, plane, options)
     init = _as_plane_pose(initial, plane, container)
-    occluders = _as_list("occluders", occluders, "(M, 2) outline arrays")
+    occluders = as_items("occluders", occluders, "(M, 2) outline arrays", array_ndim=(3,))
     rest = init.plane_from_rest
     model = _Model(container, opt.segments)
     upright = float(np.arccos(np.clip(rest[2, 2], -1.0, 1.0))) < _UPRIGHT_RAD
@@ -1156,8 +1143,8 @@ def refine_poses(image, camera: Camera, containers, plane: Plane, initials, opti
     >>> bool(abs(fits[1].yaw - 0.4) < np.radians(3.0))
     True
     """
-    cs = _as_list("containers", containers, "Containers")
-    ins = _as_list("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=3)
+    cs = as_items("containers", containers, "Containers")
+    ins = as_items("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=(3,))
     if len(cs) != len(ins):
         raise InputError(f"`initials` must have one entry per container ({len(cs)}), got {len(ins)}")
     opt = _check_inputs(image, camera, cs[0] if cs else None, plane, options) if cs else as_options("options", options, RefineOptions)
@@ -1209,8 +1196,8 @@ def search_evidence(image, camera: Camera, containers, plane: Plane, initials, o
     those regions (several yaw starts, say).
     """
     opt = as_options("options", options, RefineOptions)
-    cs = _as_list("containers", containers, "Containers")
-    ins = _as_list("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=3)
+    cs = as_items("containers", containers, "Containers")
+    ins = as_items("initials", initials, "PlanePoses or (4, 4) arrays", array_ndim=(3,))
     if len(cs) != len(ins):
         raise InputError(f"`initials` must have one entry per container ({len(cs)}), got {len(ins)}")
     poses = [_as_plane_pose(p, plane, c) for p, c in zip(ins, cs)]

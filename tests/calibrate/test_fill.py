@@ -311,9 +311,14 @@ def test_images_from_dataset_checks_its_arguments(kw, err, message):
 
 
 def test_images_from_dataset_takes_one_scene_by_its_name():
-    # A scene name is one scene, not a set of characters to match.
+    # A scene name is one scene, not a string to find scene names in.
     one = images_from_dataset(Dataset(DATA), "val", "beaker-250ml", scenes="000001")
     assert len(one) == 6 and all("/000001/" in it.name for it in one)
+    with pytest.raises(DatasetError, match="has no instance of 'beaker-250ml'"):
+        images_from_dataset(Dataset(DATA), "val", "beaker-250ml", scenes="0000010")   # it held 000001 as a substring
+    # Any collection of names, an array of them too.
+    assert len(images_from_dataset(Dataset(DATA), "val", "beaker-250ml", scenes=np.array(["000002"]))) == 6
+    assert len(images_from_dataset(Dataset(DATA), "val", "beaker-250ml", scenes={"000001", "000002"})) == 12
 
 
 def test_images_from_dataset_names_a_missing_container():

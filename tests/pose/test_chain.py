@@ -87,6 +87,10 @@ def test_sequence_arguments_are_checked():
         poses_from_boxes(img, CAM, [c], None, [off])
     [fit] = poses_from_boxes(img, CAM, [c], TABLE, np.array([off]), rests=("standing",))  # an (N, 4) array of boxes
     assert fit.status == "no_start"
+    # Arrays and other collections taken apart, as before the checks: rests as (N, 3, 3) rotations or
+    # an array of names, containers from a generator.
+    for rests in (np.eye(3)[None], np.array(["standing"])):
+        assert poses_from_boxes(img, CAM, (x for x in [c]), TABLE, [off], rests=rests)[0].status == "no_start"
 
 
 def test_pose_errors_name_a_pose_that_is_not_one():

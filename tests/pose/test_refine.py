@@ -213,7 +213,7 @@ def test_sequence_arguments_are_checked():
         refine_poses(img, CAM, None, TABLE, [guess])
     with pytest.raises(DTypeError, match="`occluders` must be a sequence .* got NoneType"):
         refine_pose(img, CAM, BEAKER, TABLE, guess, occluders=None)
-    with pytest.raises(DTypeError, match="`occluders` must be a sequence .* got ndarray"):  # one outline, not a list of them
+    with pytest.raises(DTypeError, match="`occluders` must be a sequence .* got a 2-d array"):  # one outline, not a list of them
         refine_pose(img, CAM, BEAKER, TABLE, guess, occluders=np.zeros((4, 2)))
     away = pose_from_position([2.0, 0.5], TABLE, BEAKER).camera_from_container
     assert [f.status for f in refine_poses(img, CAM, [BEAKER, BEAKER], TABLE, np.stack([away, away]))] == ["out_of_view"] * 2
