@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .tolerances import RASTER_MAX_PX
+
 GREEN = (40, 220, 40)
 RED = (230, 40, 40)
 BLUE = (40, 120, 255)
@@ -27,9 +29,12 @@ def draw_polyline(image, xy, color, thickness: int = 1, closed: bool = False):
     out = np.ascontiguousarray(image).copy()
     xy = np.asarray(xy, dtype=np.float64)
     xy = xy[np.all(np.isfinite(xy), axis=1)]
-    if len(xy) >= 2:
-        # Segment by segment, each clipped to the image and a margin first (a segment as a
-        # two-point polygon): points far out cannot overflow the fixed-point cast.
+    if len(xy) >= 2 and np.abs(xy).max() <= RASTER_MAX_PX:
+        pts = np.round(xy * 16).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(out, [pts], closed, color, thickness, lineType=cv2.LINE_AA, shift=4)
+    elif len(xy) >= 2:
+        # Beyond OpenCV's range: segment by segment, each clipped to the image and a margin
+        # first (a segment as a two-point polygon).
         from .projection import clip_polygon
 
         pad = thickness + 2.0

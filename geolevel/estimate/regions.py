@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..projection import clip_polygon, silhouette_polygon
+from ..projection import drawable_polygon, silhouette_polygon
 
 
 @dataclass(frozen=True)
@@ -81,9 +81,8 @@ def region(camera, camera_from_container, container, occluders=(), margin_px: fl
         # One canvas per group: each polygon sets its own pixels, so the canvas is their union.
         m = np.zeros(shape, dtype=np.uint8)
         for p in polygons:
-            # Clipped to the canvas (and a pixel round it) first: the raster inside is the same,
-            # and a polygon reaching far out cannot overflow the fixed-point cast.
-            p = clip_polygon(np.asarray(p, dtype=np.float64) - [x0, y0], (-1.0, -1.0, shape[1] + 1.0, shape[0] + 1.0)) \
+            # One reaching beyond OpenCV's range is clipped to the canvas (and a pixel round it) first.
+            p = drawable_polygon(np.asarray(p, dtype=np.float64) - [x0, y0], (-1.0, -1.0, shape[1] + 1.0, shape[0] + 1.0)) \
                 if len(p) >= 3 else p
             if len(p) >= 3:
                 pts = np.round(p * 16).astype(np.int32).reshape(-1, 1, 2)
@@ -170,11 +169,11 @@ def structure_mask(camera, camera_from_container, container, box, half_width_px:
     ok = np.isfinite(rings).all(axis=-1)
     # A ring is drawn where it has 3 points or more, none of them behind the camera.
     drawn = (ok.sum(axis=1) >= 3) & ~np.any(ok & (in_camera[..., 2] <= 0), axis=1)
-    # Each ring clipped to the canvas and its line's width round it: a ring of a container very
-    # near the camera plane cannot overflow the fixed-point cast (4 fractional bits, shift=4).
+    # A ring of a container very near the camera plane, beyond OpenCV's range, is clipped to the
+    # canvas and its line's width round it first (4 fractional bits, shift=4).
     pad = 2.0 * half_width_px + 2.0
     win = (-pad, -pad, (x1 - x0) + pad, (y1 - y0) + pad)
-    rings_in = [clip_polygon(xy[i, ok[i]], win) for i in np.flatnonzero(drawn)]
+    rings_in = [drawable_polygon(xy[i, ok[i]], win) for i in np.flatnonzero(drawn)]
     loops = [np.round(r * 16).astype(np.int32).reshape(-1, 1, 2) for r in rings_in if len(r) >= 2]
     m = np.zeros((y1 - y0, x1 - x0), np.uint8)
     if loops:
