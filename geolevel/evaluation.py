@@ -257,7 +257,8 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
             known.add(key)
             line = lines.get(key)
             h = None
-            if line is not None and len(line) >= 4:
+            # A container posed so that it holds no liquid (upside down on a rack) has no level to read.
+            if line is not None and len(line) >= 4 and inst.container.max_height(inst.up_in_container) > 0:
                 lift = meniscus_rise(inst.container.material) if meniscus_top else 0.0
                 h = level_from_line(frame.camera, inst.camera_from_container, inst.container, np.asarray(line, dtype=np.float64),
                                     frame.up_in_camera, meniscus=lift)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .conventions import MM_PER_M
-from .errors import DatasetError, GeolevelError
+from .errors import DatasetError, GeolevelError, InputError
 from .jsonfile import read_json
 from .transforms import as_rigid
 from .validate import as_direction
@@ -41,8 +41,7 @@ def load_pose(path):
     try:
         T = np.asarray(data["camera_from_container"], dtype=np.float64)
         if T.size != 16:
-            raise DatasetError(f"{path}: `camera_from_container` must be 16 numbers (a 4x4 matrix, row-major, mm), "
-                               f"got {T.size}")
+            raise InputError(f"`camera_from_container` must be 16 numbers (a 4x4 matrix, row-major, mm), got {T.size}")
         T = T.reshape(4, 4).copy()
         T[:3, 3] /= MM_PER_M
         T = as_rigid("camera_from_container", T)

@@ -224,7 +224,9 @@ def _srgb_to_linear(v: np.ndarray) -> np.ndarray:
 
 def _check_corners(xy_in_image) -> np.ndarray:
     """A marker's corners as a ``(4, 2)`` float64 array, or an error: not four finite points, or of no quadrilateral."""
-    c = as_points("xy_in_image", xy_in_image, 2)
+    raw = np.asarray(xy_in_image) if isinstance(xy_in_image, (np.ndarray, list, tuple)) else xy_in_image
+    # As OpenCV's ArUco detector gives them, (1, 4, 2), too.
+    c = as_points("xy_in_image", raw.reshape(4, 2) if isinstance(raw, np.ndarray) and raw.shape == (1, 4, 2) else raw, 2)
     if c.shape != (4, 2):
         raise ShapeError(f"`xy_in_image` must be a (4, 2) array (a marker's four corners), got shape {c.shape}")
     sides = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)

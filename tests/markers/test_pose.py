@@ -160,6 +160,15 @@ def test_refine_marker_corners_invalid_inputs(xy, cells, camera, error, message)
         refine_marker_corners(img, good if xy is None else xy, cam if camera is None else camera, cells)
 
 
+def test_refine_marker_corners_takes_the_detectors_shape():
+    # OpenCV's ArUco detector gives each marker's corners as (1, 4, 2) float32.
+    img = marker_image(3, "DICT_4X4_50", side_px=60, margin_px=20)
+    good = np.array([[20.6, 20.4], [78.6, 20.6], [78.5, 78.7], [20.3, 78.4]])
+    cam = Camera.from_intrinsics(100, 100, 49.5, 49.5, 100, 100)
+    assert np.allclose(refine_marker_corners(img, good[None].astype(np.float32), cam, 6), refine_marker_corners(img, good, cam, 6),
+                       atol=1e-4)
+
+
 def test_marker_image():
     img = marker_image(0, "DICT_5X5_100", side_px=70, margin_px=5)
     assert img.shape == (80, 80) and img.dtype == np.uint8
