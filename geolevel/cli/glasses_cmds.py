@@ -84,10 +84,13 @@ def cmd_glasses(args) -> int:
                          f"{camera.width}x{camera.height}")
     if not args.box:
         raise InputError("give each glass's region with --box X Y W H (a detector can supply them: geolevel.detect)")
-    if args.overlay:
-        from ..dataset.files import image_output_path
+    from ..dataset.files import image_output_path, output_path
 
-        image_output_path(args.overlay)  # before the results are printed, not after
+    # The outputs before the work and before anything is printed, not after.
+    if args.json:
+        output_path(args.json)
+    if args.overlay:
+        image_output_path(args.overlay)
     from .pose_args import support_plane
 
     plane = support_plane(args, image, camera)

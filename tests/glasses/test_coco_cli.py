@@ -205,3 +205,11 @@ def test_the_command_checks_its_overlay_before_any_output(tmp_path, capsys):
     with pytest.raises(DatasetError, match=r"ov.txt: no image format for the extension '.txt'"):
         args.func(args)
     assert not (tmp_path / "out.json").exists() and capsys.readouterr().out == ""   # nothing written first
+
+
+def test_the_command_checks_its_json_before_the_work(tmp_path):
+    args = _glasses_args(tmp_path)
+    args.json = str(tmp_path)                # a folder
+    args.box = [[5000.0, 5000.0, 80.0, 80.0]]  # the work would fail on this box: the output is found wrong first
+    with pytest.raises(DatasetError, match="is a folder: give a file path to write"):
+        args.func(args)
