@@ -11,6 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 
+def _num(value, fmt: str = ".2f") -> str:
+    """``value`` formatted, or "n/a" where there is none (a median over no estimate is NaN)."""
+    return "n/a" if value is None or not np.isfinite(value) else format(value, fmt)
+
+
 def _breakdown(records, key, bins=None):
     groups = {}
     for r in records:
@@ -25,7 +30,7 @@ def _breakdown(records, key, bins=None):
         ok = [r for r in rs if r["status"] == "ok"]
         err = [abs(r["liquid_h_mm"] - r["gt"]["liquid_h_mm"]) for r in ok]
         mape = np.mean([abs((r["liquid_h_mm"] or 0.0) - r["gt"]["liquid_h_mm"]) / r["gt"]["liquid_h_mm"] if r["status"] == "ok" else 1.0 for r in rs])
-        rows.append(f"| {k} | {len(rs)} | {len(ok)} | {np.median(err) if err else float('nan'):.2f} | {mape:.3f} |")
+        rows.append(f"| {k} | {len(rs)} | {len(ok)} | {_num(np.median(err)) if err else 'n/a'} | {mape:.3f} |")
     return [f"| {key} | instances | estimated | median abs err mm | MAPE |", "|---|---|---|---|---|"] + rows
 
 
@@ -49,18 +54,18 @@ def markdown_report(results: dict, dataset: str, split: str, plots: dict | None 
             f"DTLD's released code skips missing predictions; in that mode F1@0.5 is {m['cl_dtld_mode']['f1_50']:.3f}, "
             f"mF1 {m['cl_dtld_mode']['mf1']:.3f}.", "",
             "## Liquid level", "",
-            f"MAPE {m['mape']:.3f} (misses as 100 %), {m['mape_answered']:.3f} over answered; |height error| median "
-            f"{e['median']:.2f} mm, p95 {e['p95']:.2f} mm, max {e['max']:.2f} mm; among {m['confident_n']} estimates with "
-            f"confidence >= 0.5 the worst is {m['confident_max_err_mm']:.2f} mm.", "",
-            f"Volume |error|: median {m['volume_abs_err_ml']['median']:.2f} mL ({m['volume_abs_err_pct']['median']:.2f} %).", "",
+            f"MAPE {m['mape']:.3f} (misses as 100 %), {_num(m['mape_answered'], '.3f')} over answered; |height error| median "
+            f"{_num(e['median'])} mm, p95 {_num(e['p95'])} mm, max {_num(e['max'])} mm; among {m['confident_n']} estimates with "
+            f"confidence >= 0.5 the worst is {_num(m['confident_max_err_mm'])} mm.", "",
+            f"Volume |error|: median {_num(m['volume_abs_err_ml']['median'])} mL ({_num(m['volume_abs_err_pct']['median'])} %).", "",
         ]
     if m.get("pose"):
         p = m["pose"]
         tr, rot = p["translation_err_mm"], p["rotation_err_deg"]
         lines += ["## Estimated poses", "",
                   f"{p['ok']} of {p['n']} containers got a pose (statuses {p['statuses']}); translation error median "
-                  f"{tr['median']:.2f} mm, p95 {tr['p95']:.2f} mm; rotation error median {rot['median']:.2f} deg, p95 "
-                  f"{rot['p95']:.2f} deg (up to each shape's symmetries); {p['median_ms_per_container']:.1f} ms per container.", ""]
+                  f"{_num(tr['median'])} mm, p95 {_num(tr['p95'])} mm; rotation error median {_num(rot['median'])} deg, p95 "
+                  f"{_num(rot['p95'])} deg (up to each shape's symmetries); {_num(p['median_ms_per_container'], '.1f')} ms per container.", ""]
     for name, path in (plots or {}).items():
         lines += [f"![{name.replace('_', ' ')}]({path})", ""]
     for title, key, bins in (("By container", "container", None), ("By liquid", "liquid", None), ("By lighting", "lighting", None),
