@@ -42,10 +42,14 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     ``workers`` > 1 spreads the scenes over that many processes; the results are the same, in
     dataset order. ``limit`` (the first N images) needs ``workers == 1``.
     """
+    from .dataset import Dataset
     from .errors import InputError
-    from .validate import as_int
+    from .validate import as_instance, as_int
 
+    as_instance("dataset", dataset, Dataset, "geolevel Dataset (`Dataset(folder)`)")
+    as_instance("split", split, str, "split name such as 'test'")
     workers = as_int("workers", workers, minimum=1)
+    limit = None if limit is None else as_int("limit", limit, minimum=0)
     if pose not in POSE_SOURCES:
         raise InputError(f"`pose` must be one of {list(POSE_SOURCES)}, got {pose!r}")
     run = EvalRun()
@@ -76,7 +80,23 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
         for sc in scenes:
             run.instances.extend(by_scene[sc])
     run.metrics = summarize(run.instances)
+    run.metrics["skipped_no_truth"] = _skipped(dataset, split, limit)
     return run
+
+
+def _skipped(dataset, split, limit=None) -> dict:
+    """The instances of ``split`` (its first ``limit`` images) without liquid ground truth: counted, never scored.
+
+    An instance whose image has no entry in ``scene_gt_liquid.json`` (or a scene without that
+    file) has no level to score against: the count and the first keys go into the metrics and
+    the report, so that a truncated or mismatched ground-truth file shows.
+    """
+    keys = []
+    for k, frame in enumerate(dataset.frames(split, load_images=False)):
+        if limit is not None and k >= limit:
+            break
+        keys += [[frame.scene, frame.im_id, i.gt_idx] for i in frame.instances if i.truth is None]
+    return {"n": len(keys), "first": keys[:5]}
 
 
 def _frame_records(frame, options, pose="gt"):
@@ -156,10 +176,16 @@ def _scene_records(root, split, scene, options, pose="gt"):
 def _record(frame, inst, est, dt):
     t = inst.truth
     visib = frame.load_mask("mask_visib", inst.gt_idx)
+    if visib is None and frame.mask_path("mask_visib", inst.gt_idx).parent.is_dir():
+        # The scene has visibility masks but not this one's: scoring it unmasked would change its CL-IoU silently.
+        from .errors import MissingFileError
+
+        raise MissingFileError(f"{frame.mask_path('mask_visib', inst.gt_idx)} does not exist (the scene's other instances have "
+                               "visibility masks)")
     gt_line = t.contact_line if t.contact_line is not None else np.zeros((0, 2))
     has_line = len(gt_line) >= 4 and t.height > 0
     iou = None
-    if est.ok and has_line:
+    if has_line and (est.ok or getattr(est, "predicted", False)):
         iou = cl_iou(est.contact_line, gt_line, (frame.camera.height, frame.camera.width), visib)
     scene_meta = frame.extra.get("geolevel_scene", {})
     return {
@@ -182,7 +208,8 @@ def _record(frame, inst, est, dt):
 def summarize(records) -> dict:
     """Metrics of a list of per-instance records (see `evaluate`)."""
     lines = [r for r in records if r["gt"]["has_line"]]
-    ious = [r["cl_iou"] if r["status"] == "ok" else None for r in lines]
+    # A line scored (an estimate, or another system's line even without a level) has its CL-IoU; None is a miss.
+    ious = [r["cl_iou"] for r in lines]
     strict = contact_line_scores(ious, "strict")
     dtld = contact_line_scores(ious, "dtld")
     filled = [r for r in records if r["gt"]["liquid_h_mm"] > 0]
@@ -243,9 +270,18 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
 
     Levels come from the lines and the ground-truth poses by the DTLD method (`level_from_line`).
     """
+    from collections.abc import Mapping
+
+    from .dataset import Dataset
+    from .errors import DTypeError, GeolevelError
     from .estimate import level_from_line
     from .physics import meniscus_rise
+    from .validate import as_instance, as_points
 
+    as_instance("dataset", dataset, Dataset, "geolevel Dataset (`Dataset(folder)`)")
+    as_instance("split", split, str, "split name such as 'test'")
+    if not isinstance(lines, Mapping):
+        raise DTypeError(f"`lines` must be a dict of (scene, im_id, gt_idx) to (N, 2) lines, got {type(lines).__name__}")
     known = set()
     run = EvalRun()
     missing = 0
@@ -256,15 +292,23 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
             key = (frame.scene, frame.im_id, inst.gt_idx)
             known.add(key)
             line = lines.get(key)
-            h = None
+            if line is not None:
+                line = as_points(f"lines[{key}]", line, 2, finite=False)
+                line = line[np.all(np.isfinite(line), axis=1)]
+            h, why = None, ""
             # A container posed so that it holds no liquid (upside down on a rack) has no level to read.
             if line is not None and len(line) >= 4 and inst.container.max_height(inst.up_in_container) > 0:
                 lift = meniscus_rise(inst.container.material) if meniscus_top else 0.0
-                h = level_from_line(frame.camera, inst.camera_from_container, inst.container, np.asarray(line, dtype=np.float64),
-                                    frame.up_in_camera, meniscus=lift)
+                try:
+                    h = level_from_line(frame.camera, inst.camera_from_container, inst.container, line, frame.up_in_camera,
+                                        meniscus=lift)
+                except GeolevelError as err:  # a line far off the image: its rays do not reach the container
+                    why = f"no level from the line: {err}"
+                if h is None and not why:
+                    why = "no level from the line: fewer than 4 of its rays meet the container's inner wall"
             if h is None:
                 missing += 1
-            est = _LineEstimate(line, h, inst.container.volume(h, inst.up_in_container) if h is not None else None)
+            est = _LineEstimate(line, h, inst.container.volume(h, inst.up_in_container) if h is not None else None, why)
             run.instances.append(_record(frame, inst, est, 0.0))
     extra = sorted(set(lines) - known)
     if extra:
@@ -273,26 +317,36 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
         raise DatasetError(f"{len(extra)} predicted instances are not in {dataset.root} [{split}]; first: {extra[0]}")
     run.metrics = summarize(run.instances)
     run.metrics["missing"] = missing
+    run.metrics["skipped_no_truth"] = _skipped(dataset, split)
     return run
 
 
 @dataclass(frozen=True)
 class _LineEstimate:
-    """A contact line and its DTLD-method level, shaped like a `LevelEstimate` for `_record`."""
+    """A contact line and its DTLD-method level, shaped like a `LevelEstimate` for `_record`.
+
+    A line of 4 points or more is a prediction: its CL-IoU counts (`predicted`) even when no
+    level comes from it (status ``"no_level"``, a miss in the level's metrics only); without
+    one the status is ``"no_prediction"``.
+    """
 
     line: object
     height: float | None
     volume: float | None
+    reason: str = ""
 
     @property
     def ok(self):
         return self.height is not None
 
     @property
-    def status(self):
-        return "ok" if self.ok else "no_prediction"
+    def predicted(self):
+        return self.line is not None and len(self.line) >= 4
 
-    reason = ""
+    @property
+    def status(self):
+        return "ok" if self.ok else ("no_level" if self.predicted else "no_prediction")
+
     confidence = 1.0
     bezier = None
     height_from_bezier = None

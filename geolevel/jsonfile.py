@@ -35,3 +35,35 @@ def read_json(path, *, what: str = "", error=DatasetError, required: bool = True
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise error(f"{path}: not valid JSON: {err}") from err
+
+
+def json_text(data, indent: int = 1) -> str:
+    """``data`` as strict JSON text: NaN and infinities become null, numpy numbers and arrays plain ones.
+
+    Python's `json.dumps` writes bare ``NaN`` tokens, which strict parsers (JavaScript's, jq)
+    refuse; a figure with no value (the median of no estimate) is ``null`` here.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> json_text({"median": float("nan"), "n": np.int64(0), "xy": np.array([1.5, np.inf])}, indent=None)
+    '{"median": null, "n": 0, "xy": [1.5, null]}'
+    """
+    import math
+
+    import numpy as np
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return clean(v.tolist())
+        if isinstance(v, np.generic):
+            return clean(v.item())
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+
+    return json.dumps(clean(data), indent=indent, allow_nan=False, default=float)

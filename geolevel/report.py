@@ -16,6 +16,15 @@ def _num(value, fmt: str = ".2f") -> str:
     return "n/a" if value is None or not np.isfinite(value) else format(value, fmt)
 
 
+def _skipped_lines(skipped) -> list:
+    """The report's line on instances without liquid ground truth, if any (nothing is skipped silently)."""
+    if not skipped or not skipped.get("n"):
+        return []
+    first = ", ".join("/".join(str(v) for v in k) for k in skipped.get("first", []))
+    return [f"{skipped['n']} instances have no liquid ground truth (no entry in scene_gt_liquid.json) and are not "
+            f"scored; the first: {first}.", ""]
+
+
 def _breakdown(records, key, bins=None):
     groups = {}
     for r in records:
@@ -42,19 +51,24 @@ def markdown_report(results: dict, dataset: str, split: str, plots: dict | None 
     """
     m = results.get("metrics", {})
     rec = results.get("instances", [])
+    if results.get("split") not in (None, split):
+        from .errors import InputError
+
+        raise InputError(f"`results` are of split {results['split']!r}, the report was asked for split {split!r}")
     lines = [f"# geolevel evaluation: {dataset} [{split}]", ""]
     if m:
         cl, e = m["cl"], m["height_abs_err_mm"]
         lines += [
             f"{m['instances']} instances ({m['filled']} with liquid), {m['estimated']} estimated; statuses {m['statuses']}.",
             "A result that is not ok counts as a miss in every metric.", "",
+            *_skipped_lines(m.get("skipped_no_truth")),
             "## Contact line (DTLD CL-IoU, strict mode)", "",
             "| mean CL-IoU | P@0.5 | R@0.5 | F1@0.5 | F1@0.75 | mF1 |", "|---|---|---|---|---|---|",
-            f"| {cl['mean_iou']:.3f} | {cl['p50']:.3f} | {cl['r50']:.3f} | {cl['f1_50']:.3f} | {cl['f1_75']:.3f} | {cl['mf1']:.3f} |", "",
-            f"DTLD's released code skips missing predictions; in that mode F1@0.5 is {m['cl_dtld_mode']['f1_50']:.3f}, "
-            f"mF1 {m['cl_dtld_mode']['mf1']:.3f}.", "",
+            "| " + " | ".join(_num(cl[k], ".3f") for k in ("mean_iou", "p50", "r50", "f1_50", "f1_75", "mf1")) + " |", "",
+            f"DTLD's released code skips missing predictions; in that mode F1@0.5 is {_num(m['cl_dtld_mode']['f1_50'], '.3f')}, "
+            f"mF1 {_num(m['cl_dtld_mode']['mf1'], '.3f')}.", "",
             "## Liquid level", "",
-            f"MAPE {m['mape']:.3f} (misses as 100 %), {_num(m['mape_answered'], '.3f')} over answered; |height error| median "
+            f"MAPE {_num(m['mape'], '.3f')} (misses as 100 %), {_num(m['mape_answered'], '.3f')} over answered; |height error| median "
             f"{_num(e['median'])} mm, p95 {_num(e['p95'])} mm, max {_num(e['max'])} mm; among {m['confident_n']} estimates with "
             f"confidence >= 0.5 the worst is {_num(m['confident_max_err_mm'])} mm.", "",
             f"Volume |error|: median {_num(m['volume_abs_err_ml']['median'])} mL ({_num(m['volume_abs_err_pct']['median'])} %).", "",

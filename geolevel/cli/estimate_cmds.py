@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DatasetError
+from ..jsonfile import json_text
 from .common import table, write_text
 
 
@@ -79,7 +79,7 @@ def cmd_estimate(args) -> int:
         for c, e, r in zip(containers, ests, resolved)]}
     if plane is not None:
         out["plane"] = {"normal": plane.normal.tolist(), "offset_mm": plane.offset * 1e3}
-    text = json.dumps(out, indent=1)
+    text = json_text(out)
     if args.json:
         write_text(args.json, text)
     else:
@@ -145,7 +145,7 @@ def cmd_demo(args) -> int:
               f"p95 {summary['p95_abs_err_mm']:.2f} mm, MAPE {summary['mape']:.3f}")
     print(f"overlays and results.json written under {out}/")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps({"summary": summary, "results": results}, indent=1) + "\n")
+    (out / "results.json").write_text(json_text({"summary": summary, "results": results}) + "\n")
     return 0
 
 
@@ -166,7 +166,7 @@ def cmd_eval(args) -> int:
     results = {"dataset": str(args.dataset), "split": args.split, "pose_source": args.pose,
                "instances": run.instances, "metrics": run.metrics}
     if args.json:
-        write_text(args.json, json.dumps(results, indent=1, default=float))
+        write_text(args.json, json_text(results))
     plots = {}
     if args.report:
         from ..dataset.files import write_rgb

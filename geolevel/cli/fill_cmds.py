@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from ..jsonfile import json_text
 from .common import table, write_text
 
 
@@ -52,7 +52,7 @@ def cmd_calibrate_fill(args) -> int:
     path = catalog.save(spec, args.out)
     print(f"entry written: {path}")
     if args.json:
-        write_text(args.json, json.dumps({**s, "entry": str(path)}, indent=1))
+        write_text(args.json, json_text({**s, "entry": str(path)}))
     return 0
 
 

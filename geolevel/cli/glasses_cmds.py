@@ -6,11 +6,11 @@ height by the cross-ratio (`geolevel.glasses.image_fill`, a cylinder assumed), n
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
 
+from ..jsonfile import json_text
 from .common import write_text
 
 
@@ -62,7 +62,7 @@ def image_only_dict(ev, bbox) -> dict:
 
 def _write_results(args, results) -> None:
     """The JSON of the glasses found: to ``--json``, else to stdout."""
-    text = json.dumps({"image": str(args.image), "glasses": results}, indent=1)
+    text = json_text({"image": str(args.image), "glasses": results})
     if args.json:
         write_text(args.json, text)
     else:

@@ -1,0 +1,93 @@
+"""Tests of geolevel.evaluation: what is scored, what is counted as skipped, and what is refused."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from geolevel.dataset import Dataset
+from geolevel.errors import DTypeError, InputError, MissingFileError
+from geolevel.evaluation import evaluate, score_lines
+from geolevel.jsonfile import json_text
+from geolevel.report import markdown_report
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "fixtures"
+
+
+def _truth_lines(ds, split="val", limit=None):
+    out = {}
+    for k, frame in enumerate(ds.frames(split, load_images=False)):
+        if limit is not None and k >= limit:
+            break
+        for inst in frame.instances:
+            if inst.truth is not None and inst.truth.contact_line is not None and len(inst.truth.contact_line) >= 4:
+                out[(frame.scene, frame.im_id, inst.gt_idx)] = np.asarray(inst.truth.contact_line)
+    return out
+
+
+def test_a_line_that_gives_no_level_still_counts_as_a_prediction():
+    # Regression: a line off the image gave no level and so was "no prediction": precision stayed 1.0.
+    ds = Dataset(DATA)
+    good = _truth_lines(ds, limit=1)
+    keys = sorted(good)[:2]
+    lines = {keys[0]: good[keys[0]], keys[1]: good[keys[1]] + [2000.0, 0.0]}
+    m = score_lines(ds, "val", lines).metrics
+    assert m["statuses"].get("no_level") == 1
+    assert m["cl"]["p50"] == pytest.approx(0.5)           # one of the two predictions is right
+    assert m["cl_dtld_mode"]["n"] == 2                     # both are scored in DTLD's mode too
+
+
+def test_score_lines_checks_its_lines():
+    ds = Dataset(DATA)
+    key = sorted(_truth_lines(ds, limit=1))[0]
+    with pytest.raises(DTypeError, match="`lines` must be a dict"):
+        score_lines(ds, "val", [np.zeros((5, 2))])
+    with pytest.raises(DTypeError, match=r"`lines\[\('000001', 0, 0\)\]`|`lines\["):
+        score_lines(ds, "val", {key: "abcdefg"})
+
+
+def test_instances_without_liquid_truth_are_counted_and_reported(tmp_path):
+    root = tmp_path / "ds"
+    shutil.copytree(DATA / "models", root / "models")
+    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
+    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
+    data = json.loads(liquid.read_text())
+    first = sorted(data, key=int)[0]
+    del data[first]                                        # one image's liquid entry missing
+    liquid.write_text(json.dumps(data))
+    run = evaluate(Dataset(root), "val", limit=2)
+    sk = run.metrics["skipped_no_truth"]
+    assert sk["n"] >= 1 and sk["first"][0][:2] == ["000003", int(first)]
+    text = markdown_report({"instances": run.instances, "metrics": run.metrics, "split": "val"}, "ds", "val")
+    assert f"{sk['n']} instances have no liquid ground truth" in text
+    with pytest.raises(InputError, match="`results` are of split 'val', the report was asked for split 'test'"):
+        markdown_report({"instances": [], "metrics": {}, "split": "val"}, "ds", "test")
+
+
+def test_a_missing_visibility_mask_is_an_error_not_an_unmasked_score(tmp_path):
+    root = tmp_path / "ds"
+    shutil.copytree(DATA / "models", root / "models")
+    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
+    masks = sorted((root / "val" / "000003" / "mask_visib").glob("000000_*.png"))
+    masks[0].unlink()
+    with pytest.raises(MissingFileError, match=f"{masks[0].name} does not exist"):
+        evaluate(Dataset(root), "val", limit=1)
+
+
+def test_evaluate_checks_its_arguments():
+    with pytest.raises(DTypeError, match="`dataset` must be a geolevel Dataset"):
+        evaluate(str(DATA), "val")
+    with pytest.raises(DTypeError, match="`limit` must be an integer"):
+        evaluate(Dataset(DATA), "val", limit=1.5)
+    with pytest.raises(InputError, match="`limit` must be >= 0"):
+        evaluate(Dataset(DATA), "val", limit=-1)
+
+
+def test_results_json_is_strict_json_when_nothing_is_answered():
+    from geolevel.estimate import EstimatorOptions
+
+    run = evaluate(Dataset(DATA), "val", EstimatorOptions(height_range=(0.0, 2e-3)), limit=1)
+    text = json_text({"metrics": run.metrics})
+    assert "NaN" not in text and json.loads(text)["metrics"]["mape_answered"] is None
