@@ -40,6 +40,9 @@ THRESHOLDS = tuple(round(0.5 + 0.05 * k, 2) for k in range(10))
 _MAX_THICKNESS = 32767
 #: Largest |coordinate| (px) of a line: drawn points are int32 for OpenCV, with room for the spline's overshoot.
 _MAX_COORD_PX = 2.0**30
+#: Largest image side (px) `cl_iou` draws on: above any camera's (8K video is 7680 px wide), and
+#: the two masks of a square image this size already take 2 GiB, so a larger shape is a mistake.
+MAX_IMAGE_SIDE_PX = 2**15
 
 
 def _as_values(name: str, value) -> np.ndarray:
@@ -69,19 +72,29 @@ def _as_mask(name: str, value, shape=None) -> np.ndarray:
 
 
 def _as_image_shape(value) -> tuple[int, int]:
-    """``(H, W)`` of an ``(H, W)`` or ``(H, W, C)`` shape of positive integers."""
+    """``(H, W)`` of an ``(H, W)`` or ``(H, W, C)`` shape of positive integers, each side <= `MAX_IMAGE_SIDE_PX`."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
         raise DTypeError(f"`image_shape` must be (H, W) or (H, W, C) of positive integers, got {type(value).__name__} {value!r}")
     if len(value) not in (2, 3):
         raise ShapeError(f"`image_shape` must be (H, W) or (H, W, C), got {len(value)} values {tuple(value)!r}")
     dims = [as_int(f"image_shape[{i}]", v, minimum=1) for i, v in enumerate(value)]
+    if max(dims[:2]) > MAX_IMAGE_SIDE_PX:
+        raise InputError(f"`image_shape` must be at most {MAX_IMAGE_SIDE_PX} px a side (`MAX_IMAGE_SIDE_PX`), got {tuple(dims)}")
     return dims[0], dims[1]
 
 
 def _as_line(name: str, value) -> np.ndarray:
-    """``value`` as an ``(N, 2)`` float64 array; non-finite rows are allowed (`prepare_line` drops them)."""
-    if not isinstance(value, (str, bytes)) and value is not None and np.size(value) == 0:
-        return np.zeros((0, 2))  # [] as well as a (0, 2) array: no line
+    """``value`` as an ``(N, 2)`` float64 array of real numbers; non-finite rows are allowed (`prepare_line` drops them)."""
+    if not isinstance(value, (str, bytes)) and value is not None:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError) as err:  # ragged: [[1, 2], [3]]
+            raise ShapeError(f"`{name}` must be an (N, 2) array, got a ragged {type(value).__name__}") from err
+        if arr.dtype.kind not in "biufO":  # complex would lose its imaginary part in the cast
+            raise DTypeError(f"`{name}` must be an (N, 2) array of real numbers, got dtype {arr.dtype}")
+        if arr.size == 0:
+            return np.zeros((0, 2))  # [] as well as a (0, 2) array: no line
+        value = arr
     p = as_points(name, value, 2, finite=False)
     big = np.abs(p[np.isfinite(p)])
     if np.any(big > _MAX_COORD_PX):
@@ -117,7 +130,7 @@ def prepare_line(xy, visible_mask=None, n: int = CL_POINTS):
     Parameters
     ----------
     xy : (N, 2) array, pixels
-        The line; rows with a non-finite coordinate are dropped. N may be 0.
+        The line, real numbers; rows with a non-finite coordinate are dropped. N may be 0.
     visible_mask : (H, W) bool or numeric array, optional
         Nonzero where visible; points outside it (or outside the image) are dropped.
     n : int
@@ -174,6 +187,7 @@ def cl_iou(pred_xy, gt_xy, image_shape, visible_mask=None, width=None) -> float:
     pred_xy, gt_xy : (N, 2) arrays, pixels
         N may be 0; rows with a non-finite coordinate are dropped (see `prepare_line`).
     image_shape : (H, W) or (H, W, C) of positive integers
+        ``H, W <= MAX_IMAGE_SIDE_PX``: the lines are drawn on two masks of this size.
     visible_mask : (H, W) bool or numeric array, optional
         The instance's visible mask (nonzero = visible); both lines are restricted to it first.
     width : float, optional
@@ -189,6 +203,10 @@ def cl_iou(pred_xy, gt_xy, image_shape, visible_mask=None, width=None) -> float:
     Traceback (most recent call last):
     ...
     geolevel.errors.DTypeError: `image_shape` must be (H, W) or (H, W, C) of positive integers, got str '48x64'
+    >>> cl_iou(gt + 0j, gt, (48, 64))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `pred_xy` must be an (N, 2) array of real numbers, got dtype complex128
     """
     h, w = _as_image_shape(image_shape)
     if width is None:

@@ -125,6 +125,13 @@ def test_uint8_mask_same_as_bool():
     assert cl_iou(_hline(300), _hline(304), (720, 1280), visible_mask=mask * 255.0) == iou
 
 
+def test_image_shape_at_the_largest_side_and_real_lines_as_lists():
+    # The bound is inclusive; a thin image of that width still scores the line.
+    line = _hline(3, x0=10.0, x1=2**15 - 11.0)
+    assert cl_iou(line, line, (8, 2**15)) == 1.0
+    assert cl_iou(_hline(300).tolist(), _hline(300), (720, 1280)) == 1.0
+
+
 def test_image_shape_with_channels_and_tiny_image():
     assert cl_iou(_hline(300), _hline(300), (720, 1280, 3)) == pytest.approx(1.0)
     # Default width rounds to 0 px under 22 px wide: drawn at 1 px.
@@ -147,6 +154,8 @@ def test_empty_and_nan_lines_score_zero():
     ({"image_shape": (-720, 1280)}, InputError, r"`image_shape\[0\]` must be >= 1, got -720"),
     ({"image_shape": (0, 0)}, InputError, r"`image_shape\[0\]` must be >= 1"),
     ({"image_shape": (720.0, 1280)}, DTypeError, r"`image_shape\[0\]` must be an integer"),
+    ({"image_shape": (10**6, 10**6)}, InputError, r"`image_shape` must be at most 32768 px a side .*got \(1000000, 1000000\)"),
+    ({"image_shape": (720, 2**15 + 1, 3)}, InputError, r"`image_shape` must be at most 32768 px a side"),
     ({"width": 0}, InputError, "`width` must be > 0, got 0"),
     ({"width": -5}, InputError, "`width` must be > 0, got -5"),
     ({"width": float("nan")}, InputError, "`width` must be finite"),
@@ -155,6 +164,9 @@ def test_empty_and_nan_lines_score_zero():
     ({"pred_xy": "abc"}, DTypeError, "`pred_xy` must be a numeric array"),
     ({"gt_xy": np.zeros((4, 5))}, ShapeError, r"`gt_xy` must be an \(N, 2\) array, got shape \(4, 5\)"),
     ({"pred_xy": _hline(300) * 1e10}, InputError, "`pred_xy` must have coordinates within"),
+    ({"pred_xy": [[1, 2], [3]]}, ShapeError, r"`pred_xy` must be an \(N, 2\) array, got a ragged list"),
+    ({"pred_xy": _hline(300).astype(complex)}, DTypeError, r"`pred_xy` must be an \(N, 2\) array of real numbers, got dtype complex128"),
+    ({"gt_xy": _hline(300) + 1j}, DTypeError, r"`gt_xy` must be an \(N, 2\) array of real numbers"),
 ])
 def test_cl_iou_bad_input(kwargs, error, match):
     args = {"pred_xy": _hline(300), "gt_xy": _hline(300), "image_shape": (720, 1280), **kwargs}
@@ -165,6 +177,8 @@ def test_cl_iou_bad_input(kwargs, error, match):
 def test_prepare_line_bad_input():
     with pytest.raises(ShapeError, match=r"`xy` must be an \(N, 2\) array"):
         prepare_line(np.zeros(8))
+    with pytest.raises(ShapeError, match=r"`xy` must be an \(N, 2\) array, got a ragged list"):
+        prepare_line([[1.0, 2.0], [3.0]])
     with pytest.raises(ShapeError, match="`visible_mask` must be a non-empty"):
         prepare_line(_hline(5), np.ones((0, 3), bool))
     with pytest.raises(InputError, match="`n` must be >= 2"):

@@ -16,10 +16,18 @@ def read_json(path, *, required: bool = True):
     return _read_json(path, required=required)
 
 
+def _make_parent(path: Path) -> None:
+    """Create ``path``'s folder, or a `DatasetError` naming ``path`` and the OS's reason."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"{path}: cannot create the folder {path.parent}: {err.strerror or err}") from err
+
+
 def write_json(path, data) -> None:
     """Write JSON with full float precision, creating folders."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     path.write_text(json.dumps(data, indent=1) + "\n")
 
 
@@ -43,6 +51,9 @@ JPEG_QUALITY = 95
 def output_path(path) -> Path:
     """``path`` as a file to write: its folder created, an error naming it if it is a folder or a file is in the way.
 
+    A folder that cannot be created (no permission, a read-only or virtual file system) is a
+    `DatasetError` naming ``path`` and the OS's reason.
+
     Examples
     --------
     >>> import tempfile
@@ -50,6 +61,10 @@ def output_path(path) -> Path:
     Traceback (most recent call last):
     ...
     geolevel.errors.DatasetError: ... is a folder: give a file path to write
+    >>> output_path("/proc/no/such/folder/x.json")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DatasetError: /proc/no/such/folder/x.json: cannot create the folder /proc/no/such/folder: ...
     """
     path = Path(path)
     if path.is_dir():
@@ -59,7 +74,7 @@ def output_path(path) -> Path:
             if not parent.is_dir():
                 raise DatasetError(f"{path}: {parent} is a file, not a folder")
             break
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     return path
 
 
@@ -114,7 +129,7 @@ def write_depth_raw(path, raw: np.ndarray) -> None:
     import cv2
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     if raw.dtype != np.uint16 or raw.ndim != 2:
         raise DatasetError(f"{path}: depth must be an (H, W) uint16 array, got {raw.dtype} {raw.shape}")
     cv2.imwrite(str(path), raw)
@@ -135,5 +150,5 @@ def write_mask(path, mask: np.ndarray) -> None:
     import cv2
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     cv2.imwrite(str(path), np.where(np.asarray(mask, dtype=bool), 255, 0).astype(np.uint8))

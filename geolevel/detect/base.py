@@ -37,7 +37,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import DTypeError, InputError, ShapeError
-from ..validate import as_bool, as_int, as_matrix, as_points, as_scalar
+from ..validate import as_array, as_bool, as_int, as_matrix, as_points, as_scalar
 
 
 def as_boxes(name: str, boxes) -> np.ndarray:
@@ -143,9 +143,13 @@ def nms(boxes, scores, class_ids=None, iou_threshold: float = 0.45, max_detectio
     [0, 2]
     >>> nms(np.zeros((0, 4)), np.zeros(0)).tolist()
     []
+    >>> nms(boxes, ["high", "low", "low"])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `scores` must be a real (N,) array, got dtype <U4
     """
     b = as_boxes("boxes", boxes)
-    s = np.asarray(scores, dtype=np.float64)
+    s = as_array("scores", scores, "a real (N,) array").astype(np.float64)
     if s.shape != (len(b),):
         raise ShapeError(f"`scores` must be a ({len(b)},) array like `boxes`, got shape {s.shape}")
     if not np.all(np.isfinite(s)):
@@ -322,9 +326,13 @@ def detections_from_arrays(boxes, scores, class_ids, class_names) -> list[Detect
     >>> dets = detections_from_arrays([[0, 0, 1, 1]], [0.5], [1], ("a", "b"))
     >>> dets[0].class_name, dets[0].score
     ('b', 0.5)
+    >>> detections_from_arrays([[0, 0, 1, 1]], ["0.5"], [1], ("a", "b"))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `scores` must be a real (N,) array, got dtype <U3
     """
     b = as_boxes("boxes", boxes)
-    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    s = as_array("scores", scores, "a real (N,) array").astype(np.float64).reshape(-1)
     c = np.asarray(class_ids).reshape(-1)
     if len(s) != len(b) or len(c) != len(b):
         raise ShapeError(f"`scores` and `class_ids` must have {len(b)} entries like `boxes`, got {len(s)} and {len(c)}")

@@ -44,13 +44,29 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ShapeError
+from ..errors import DTypeError, InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, choice
+from ..validate import as_image, as_int, as_options, as_scalar, as_sequence, choice
 from .base import Detection, DetectorOptions, as_boxes, as_class_names, clip_boxes, detections_from_arrays, nms
 
 #: Output layouts `decode_yolo` reads; "auto" picks one from the shape and the class count.
 LAYOUTS = ("auto", "v5", "v8")
+#: Largest side (px) of a model input: exported YOLO models take 320 to 1536; an 8192 x 8192
+#: input is already a 0.8 GB float32 tensor, so a larger one is a mistake (a product, mm for px).
+MAX_INPUT_PX = 8192
+
+
+def _as_size(name: str, value, maximum: int | None = None) -> tuple[int, int]:
+    """``value`` as a ``(width, height)`` pair of ints >= 1 (and <= ``maximum``), or an error naming ``name``."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise DTypeError(f"`{name}` must be (width, height), got {type(value).__name__} {value!r}")
+    if len(value) != 2:
+        raise ShapeError(f"`{name}` must be (width, height), got {tuple(value)!r}"
+                         + (": an image's shape is (H, W, 3)" if len(value) == 3 else ""))
+    size = (as_int(name, value[0], minimum=1), as_int(name, value[1], minimum=1))
+    if maximum is not None and max(size) > maximum:
+        raise InputError(f"`{name}` must be at most {maximum} px a side (`MAX_INPUT_PX`, a model input's largest), got {size}")
+    return size
 
 
 @dataclass(frozen=True)
@@ -84,10 +100,9 @@ class YoloOptions(DetectorOptions):
         super().__post_init__()
         choice("layout", self.layout, LAYOUTS)
         if self.input_size is not None:
-            size = tuple(self.input_size) if hasattr(self.input_size, "__len__") else (self.input_size,)
-            if len(size) != 2:
+            if not (isinstance(self.input_size, (str, bytes)) or hasattr(self.input_size, "__len__")):
                 raise ShapeError(f"`input_size` must be (width, height), got {self.input_size!r}")
-            object.__setattr__(self, "input_size", (as_int("input_size", size[0], minimum=1), as_int("input_size", size[1], minimum=1)))
+            object.__setattr__(self, "input_size", _as_size("input_size", self.input_size, MAX_INPUT_PX))
         pad = as_int("pad_value", self.pad_value, minimum=0)
         if pad > 255:
             raise InputError(f"`pad_value` must be in 0..255, got {pad}")
@@ -126,13 +141,19 @@ class Letterbox:
     def fit(cls, image_size, input_size) -> Letterbox:
         """The letterbox of an image of ``image_size`` into ``input_size`` (both ``(width, height)``).
 
+        ``input_size`` is at most `MAX_INPUT_PX` a side.
+
         Examples
         --------
         >>> Letterbox.fit((100, 100), (64, 32)).scale
         (0.32, 0.32)
+        >>> Letterbox.fit((100, 100, 3), (64, 32))
+        Traceback (most recent call last):
+        ...
+        geolevel.errors.ShapeError: `image_size` must be (width, height), got (100, 100, 3): an image's shape is (H, W, 3)
         """
-        W, H = (as_int("image_size", v, minimum=1) for v in image_size)
-        w, h = (as_int("input_size", v, minimum=1) for v in input_size)
+        W, H = _as_size("image_size", image_size)
+        w, h = _as_size("input_size", input_size, MAX_INPUT_PX)
         r = min(w / W, h / H)
         new_w, new_h = min(w, max(1, round(W * r))), min(h, max(1, round(H * r)))
         return cls((W, H), (w, h), (new_w / W, new_h / H), ((w - new_w) // 2, (h - new_h) // 2))
@@ -191,7 +212,7 @@ def letterbox(image, input_size, pad_value: int = 114) -> tuple[np.ndarray, Lett
     image : (H, W) or (H, W, 3) array
         RGB (see `geolevel.conventions`).
     input_size : (int, int)
-        ``(width, height)`` of the model input.
+        ``(width, height)`` of the model input, at most `MAX_INPUT_PX` a side.
     pad_value : int
         Fill of the border, 0..255.
 
@@ -244,8 +265,8 @@ def yolo_layout(output_shape, num_classes: int, layout: str = "auto") -> str:
 
     Parameters
     ----------
-    output_shape : tuple of int
-        The output's shape.
+    output_shape : sequence of int
+        The output's shape, each dimension an int >= 0 (N may be 0: no candidates).
     num_classes : int
         ``C``, the length of the detector's ``class_names``.
     layout : {"auto", "v5", "v8"}
@@ -255,6 +276,8 @@ def yolo_layout(output_shape, num_classes: int, layout: str = "auto") -> str:
     ------
     ShapeError
         The shape fits neither layout (or not the one asked for), or, with "auto", both.
+    DTypeError, InputError
+        ``output_shape`` is not a sequence of ints >= 0 (a dynamic None has no place here).
 
     Examples
     --------
@@ -267,7 +290,8 @@ def yolo_layout(output_shape, num_classes: int, layout: str = "auto") -> str:
     """
     C = as_int("num_classes", num_classes, minimum=1)
     choice("layout", layout, LAYOUTS)
-    shape = tuple(int(d) for d in output_shape)
+    shape = tuple(as_int(f"output_shape[{i}]", d, minimum=0)
+                  for i, d in enumerate(as_sequence("output_shape", output_shape, "ints")))
     fits = _fits(shape, C)
     if layout != "auto":
         if not fits[layout]:
@@ -293,12 +317,18 @@ def decode_yolo(output, num_classes: int, layout: str = "auto", score_threshold:
         ``C``.
     layout : {"auto", "v5", "v8"}
     score_threshold : float
-        Keep candidates scoring >= this.
+        Keep candidates scoring >= this, in ``[0, 1]``.
 
     Returns
     -------
     boxes_in_input : (K, 4) float64 array
-        Top-left corner and size, in input pixels, YOLO's corner frame.
+        Top-left corner and size ``w, h >= 0``, in input pixels, YOLO's corner frame.
+
+    Raises
+    ------
+    InputError
+        The output breaks the contract: not float, non-finite, scores outside ``[0, 1]``, or a
+        negative box size (not a YOLO head's ``[cx, cy, w, h]``).
     scores : (K,) float64 array
     class_ids : (K,) int64 array
 
@@ -308,7 +338,14 @@ def decode_yolo(output, num_classes: int, layout: str = "auto", score_threshold:
     >>> boxes, scores, ids = decode_yolo(out, 2)
     >>> boxes.tolist(), scores.round(6).tolist(), ids.tolist()
     ([[24.0, 28.0, 16.0, 8.0]], [0.4], [1])
+    >>> decode_yolo(out * [1, 1, -1, 1, 1, 1, 1], 2)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: the model output must have box sizes w, h >= 0 (columns 2, 3 of [cx, cy, w, h]), got a negative size in 1 of 1 candidates
     """
+    thr = as_scalar("score_threshold", score_threshold, nonnegative=True)
+    if thr > 1:
+        raise InputError(f"`score_threshold` must be in [0, 1], got {thr}")
     a = np.asarray(output)
     kind = yolo_layout(a.shape, num_classes, layout)
     if not np.issubdtype(a.dtype, np.floating):
@@ -320,10 +357,13 @@ def decode_yolo(output, num_classes: int, layout: str = "auto", score_threshold:
     probs = rows[:, 4:]
     if probs.size and not (probs.min() >= 0.0 and probs.max() <= 1.0):
         raise InputError(f"the model's scores must be probabilities in [0, 1] (a sigmoid in the graph), got {probs.min():g}..{probs.max():g}")
+    negative = int(np.sum(np.any(rows[:, 2:4] < 0, axis=1)))
+    if negative:
+        raise InputError(f"the model output must have box sizes w, h >= 0 (columns 2, 3 of [cx, cy, w, h]), got a negative size in {negative} of {len(rows)} candidates")
     cls = rows[:, 5:] * rows[:, 4:5] if kind == "v5" else rows[:, 4:]
     ids = np.argmax(cls, axis=1) if len(rows) else np.zeros(0, dtype=np.int64)
     scores = cls[np.arange(len(rows)), ids] if len(rows) else np.zeros(0)
-    keep = scores >= score_threshold
+    keep = scores >= thr
     cx, cy, w, h = rows[keep, :4].T
     boxes = np.stack([cx - w / 2, cy - h / 2, w, h], axis=1)
     return boxes, scores[keep], ids[keep].astype(np.int64)
@@ -343,8 +383,9 @@ class OnnxYoloDetector:
         The ``.onnx`` file.
     class_names : sequence of str
         Names of the model's classes, in its order (``C = len(class_names)``).
-    options : YoloOptions, optional
+    options : YoloOptions or DetectorOptions, optional
         Thresholds, layout, input size; a plain `DetectorOptions` takes the other defaults.
+        Anything else (a dict) is a `DTypeError`.
 
     Attributes
     ----------
@@ -373,9 +414,8 @@ class OnnxYoloDetector:
 
     def __init__(self, path, class_names, options: DetectorOptions | None = None):
         self.class_names = as_class_names("class_names", class_names)
-        if options is None:
-            options = YoloOptions()
-        elif not isinstance(options, YoloOptions):
+        options = as_options("options", options, DetectorOptions, YoloOptions())
+        if not isinstance(options, YoloOptions):
             options = YoloOptions(**{f.name: getattr(options, f.name) for f in dataclasses.fields(DetectorOptions)})
         self.options = options
         self.path = Path(path)
@@ -394,6 +434,8 @@ class OnnxYoloDetector:
             w, h = options.input_size
         elif options.input_size is not None and tuple(options.input_size) != (w, h):
             raise ShapeError(f"`input_size` must be the graph's (width, height) {(w, h)}, got {options.input_size}")
+        elif max(w, h) > MAX_INPUT_PX:
+            raise ShapeError(f"`path` {self.path}: the input '{inp.name}' is {w}x{h}, more than `MAX_INPUT_PX` {MAX_INPUT_PX} a side")
         self.input_size = (w, h)
         self._input_name = inp.name
         self._output_name = outputs[0].name

@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import Camera
-from ..errors import InputError, ShapeError
+from ..container import Container
+from ..errors import DTypeError, InputError, ShapeError
 from ..projection import silhouette_polygon
 from ..transforms import as_rigid
 from ..validate import as_image, as_int, as_points, as_scalar
@@ -119,7 +120,7 @@ class SilhouetteDetector:
     camera : Camera
         The camera of the images.
     placements : sequence of (Container, (4, 4) array)
-        Each container with its rough ``camera_from_container`` (m).
+        Each container with its rough ``camera_from_container`` (m), rigid.
     margin : float
         Pixels added on every side of each box, >= 0, for the poses' error (0).
     segments : int
@@ -141,10 +142,14 @@ class SilhouetteDetector:
         if not isinstance(camera, Camera):
             raise InputError(f"`camera` must be a Camera, got {type(camera).__name__}")
         self.camera = camera
+        if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
+            raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
         items = list(placements)
         for i, item in enumerate(items):
             if not (isinstance(item, (tuple, list)) and len(item) == 2):
                 raise InputError(f"`placements[{i}]` must be a (container, camera_from_container) pair, got {type(item).__name__}")
+            if not isinstance(item[0], Container):
+                raise DTypeError(f"`placements[{i}][0]` must be a geolevel Container, got {type(item[0]).__name__}")
         self.placements = [(c, as_rigid(f"placements[{i}] camera_from_container", T)) for i, (c, T) in enumerate(items)]
         if not self.placements:
             raise InputError("`placements` must hold at least one (container, camera_from_container), got none")

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from geolevel.dataset.files import (
+    output_path,
     read_depth_raw,
     read_json,
     read_mask,
@@ -75,3 +76,29 @@ def test_mask_round_trip(tmp_path, rng):
     np.testing.assert_array_equal(back, mask)
     with pytest.raises(DatasetError, match="nothing.png: not a readable mask image"):
         read_mask(tmp_path / "nothing.png")
+
+
+def test_output_path_creates_folders_and_names_what_is_in_the_way(tmp_path):
+    assert output_path(tmp_path / "a" / "b" / "x.json") == tmp_path / "a" / "b" / "x.json"
+    assert (tmp_path / "a" / "b").is_dir()
+    with pytest.raises(DatasetError, match="is a folder: give a file path"):
+        output_path(tmp_path / "a")
+    (tmp_path / "f").write_text("")
+    with pytest.raises(DatasetError, match=r"f/x.json: .*f is a file, not a folder"):
+        output_path(tmp_path / "f" / "x.json")
+
+
+def test_a_folder_that_cannot_be_made_names_the_path_and_the_reason(tmp_path, monkeypatch):
+    # /proc refuses new folders, for root too.
+    with pytest.raises(DatasetError, match=r"/proc/nope/x.json: cannot create the folder /proc/nope: No such file or directory"):
+        output_path("/proc/nope/x.json")
+
+    def refuse(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(type(tmp_path), "mkdir", refuse)
+    out = tmp_path / "locked" / "x.png"
+    for write in (lambda: output_path(out), lambda: write_json(out, {}), lambda: write_mask(out, np.zeros((2, 2), bool)),
+                  lambda: write_depth_raw(out, np.zeros((2, 2), np.uint16)), lambda: write_rgb(out, np.zeros((2, 2, 3), np.uint8))):
+        with pytest.raises(DatasetError, match=r"locked/x.png: cannot create the folder .*locked: Permission denied"):
+            write()

@@ -90,6 +90,13 @@ def test_nms_bad_input_names_the_parameter():
         nms(boxes, [1.0, 0.5], iou_threshold=2)
     with pytest.raises(InputError, match="`scores` must be finite"):
         nms(boxes, [np.nan, 0.5])
+    with pytest.raises(DTypeError, match="`scores` must be a real \\(N,\\) array, got dtype <U1"):
+        nms(boxes, ["a", "b"])
+    with pytest.raises(DTypeError, match="`scores` must be a real \\(N,\\) array, got dtype complex128"):
+        nms(boxes, [1j, 0.5])
+    with pytest.raises(DTypeError, match="`scores` must be a real \\(N,\\) array, got NoneType"):
+        nms(boxes, None)
+    assert nms(np.ones((2, 4)), np.array([1, 2])).tolist() == [1]  # integer scores are numbers too
 
 
 def test_options_are_validated():
@@ -115,6 +122,10 @@ def test_class_names_and_arrays_to_detections():
     assert dets == []
     with pytest.raises(InputError, match="`class_ids` must index `class_names`"):
         detections_from_arrays([[0, 0, 1, 1]], [0.5], [3], ["a"])
+    with pytest.raises(DTypeError, match="`scores` must be a real \\(N,\\) array, got dtype <U1"):
+        detections_from_arrays([[0, 0, 1, 1]], ["x"], [0], ["a"])
+    with pytest.raises(DTypeError, match="`scores` must be a real \\(N,\\) array, got NoneType"):
+        detections_from_arrays([[0, 0, 1, 1]], None, [0], ["a"])
 
 
 def test_detectors_follow_the_protocol():

@@ -11,7 +11,7 @@ from tiny_onnx import build_model
 
 from geolevel.detect import Letterbox, OnnxYoloDetector, YoloOptions, decode_yolo, letterbox, yolo_layout
 from geolevel.detect.base import DetectorOptions
-from geolevel.errors import InputError, MissingFileError, OptionalDependencyError, ShapeError
+from geolevel.errors import DTypeError, InputError, MissingFileError, OptionalDependencyError, ShapeError
 
 NAMES = ("beaker", "flask")
 
@@ -154,6 +154,32 @@ def test_letterbox_round_trip_any_size(image_size, input_size):
     assert x.shape == (1, 3, input_size[1], input_size[0])
 
 
+@pytest.mark.parametrize(
+    "image_size, input_size, error, match",
+    [
+        ((10, 10, 3), (64, 64), ShapeError, "`image_size` must be \\(width, height\\), got \\(10, 10, 3\\): an image's shape is \\(H, W, 3\\)"),
+        ((10,), (64, 64), ShapeError, "`image_size` must be \\(width, height\\), got \\(10,\\)"),
+        ((10, 10), None, DTypeError, "`input_size` must be \\(width, height\\), got NoneType"),
+        ((10, 10), "64", DTypeError, "`input_size` must be \\(width, height\\), got str"),
+        ((10, 10), (64.0, 64), DTypeError, "`input_size` must be an integer"),
+        ((0, 10), (64, 64), InputError, "`image_size` must be >= 1"),
+        ((10, 10), (10**6, 10**6), InputError, "`input_size` must be at most 8192 px a side"),
+    ],
+)
+def test_letterbox_bad_sizes(image_size, input_size, error, match):
+    with pytest.raises(error, match=match):
+        Letterbox.fit(image_size, input_size)
+
+
+def test_letterbox_size_bounds():
+    assert Letterbox.fit((10**5, 10), (8192, 8192)).resized == (8192, 1)  # a huge image fits; a huge input does not
+    with pytest.raises(InputError, match="`input_size` must be at most 8192 px a side"):
+        letterbox(np.zeros((10, 10, 3), np.uint8), (10**6, 10**6))
+    with pytest.raises(InputError, match="`input_size` must be at most 8192 px a side"):
+        YoloOptions(input_size=(8193, 64))
+    assert Letterbox.fit((10, 10), np.array([64, 32])).input_size == (64, 32)
+
+
 def test_decode_yolo_directly():
     boxes, scores, ids = decode_yolo(V5_ROWS[None], 2, score_threshold=0.25)
     assert len(boxes) == 5 and ids.tolist() == [0, 0, 1, 0, 1]  # scores 0.81, 0.72, 0.72, 1.0, 0.5
@@ -168,6 +194,49 @@ def test_decode_yolo_directly():
         decode_yolo(np.zeros((1, 2, 7), np.int32), 2)
 
 
+def test_decode_yolo_refuses_negative_box_sizes():
+    for column in (2, 3):  # w, then h; the row is weak, but the output still breaks the contract
+        rows = V5_ROWS.copy()
+        rows[3, column] = -8
+        with pytest.raises(InputError, match=r"the model output must have box sizes w, h >= 0 .*negative size in 1 of 8 candidates"):
+            decode_yolo(rows[None], 2)
+    v8 = _v8_from_v5(V5_ROWS)
+    v8[0, 2, 0] = -32
+    with pytest.raises(InputError, match="the model output must have box sizes w, h >= 0"):
+        decode_yolo(v8, 2, layout="v8")
+    zero = V5_ROWS.copy()
+    zero[0, 2:4] = 0  # a zero size is allowed (an empty box, dropped after clipping)
+    assert decode_yolo(zero[None], 2)[0][0].tolist() == [32, 32, 0, 0]
+
+
+def test_detect_names_the_model_output_for_negative_sizes(make_model):
+    rows = V5_ROWS.copy()
+    rows[0, 2] = -32
+    det = OnnxYoloDetector(make_model(rows[None]), NAMES)
+    with pytest.raises(InputError, match="the model output must have box sizes w, h >= 0"):
+        det.detect(IMAGE)
+
+
+@pytest.mark.parametrize(
+    "threshold, error, match",
+    [
+        (-1.0, InputError, "`score_threshold` must be >= 0, got -1.0"),
+        (2.0, InputError, "`score_threshold` must be in \\[0, 1\\], got 2.0"),
+        (float("nan"), InputError, "`score_threshold` must be finite"),
+        ("0.5", DTypeError, "`score_threshold` must be a real number, got str"),
+        (None, DTypeError, "`score_threshold` must be a real number, got NoneType"),
+    ],
+)
+def test_decode_yolo_bad_score_threshold(threshold, error, match):
+    with pytest.raises(error, match=match):
+        decode_yolo(V5_ROWS[None], 2, score_threshold=threshold)
+
+
+def test_decode_yolo_thresholds_at_the_ends():
+    assert len(decode_yolo(V5_ROWS[None], 2, score_threshold=0)[0]) == 8
+    assert decode_yolo(V5_ROWS[None], 2, score_threshold=1)[1].tolist() == [1.0]  # row 4 scores exactly 1
+
+
 def test_layout_inference_and_ambiguity():
     assert yolo_layout((1, 100, 85), 80) == "v5" and yolo_layout((1, 84, 8400), 80) == "v8"
     with pytest.raises(ShapeError, match="fits both .* set `layout`"):
@@ -179,6 +248,22 @@ def test_layout_inference_and_ambiguity():
         yolo_layout((2, 100, 7), 2)
     with pytest.raises(InputError, match="`layout` must be one of"):
         yolo_layout((1, 100, 7), 2, "v11")
+    assert yolo_layout([1, 0, 7], 2) == "v5" and yolo_layout((1, np.int64(6), 0), 2) == "v8"  # no candidates
+
+
+@pytest.mark.parametrize(
+    "shape, error, match",
+    [
+        ((1, None, 7), DTypeError, "`output_shape\\[1\\]` must be an integer, got NoneType"),
+        ((1, 8400.5, 7), DTypeError, "`output_shape\\[1\\]` must be an integer, got float 8400.5"),
+        ((1, -1, 7), InputError, "`output_shape\\[1\\]` must be >= 0, got -1"),
+        ("abc", DTypeError, "`output_shape` must be a sequence .* got str"),
+        (None, DTypeError, "`output_shape` must be a sequence .* got NoneType"),
+    ],
+)
+def test_yolo_layout_bad_output_shape(shape, error, match):
+    with pytest.raises(error, match=match):
+        yolo_layout(shape, 2)
 
 
 def test_dynamic_shapes(make_model):
@@ -205,6 +290,8 @@ def test_dynamic_shapes(make_model):
     _check_abc(det.detect(IMAGE))
     with pytest.raises(ShapeError, match="`input_size` must be the graph's"):
         OnnxYoloDetector(make_model(out), NAMES, YoloOptions(input_size=(32, 32)))
+    with pytest.raises(ShapeError, match="input 'images' is 9000x64, more than `MAX_INPUT_PX` 8192 a side"):
+        OnnxYoloDetector(make_model(out, input_shape=(1, 3, 64, 9000)), NAMES)
 
 
 @pytest.mark.parametrize(
@@ -251,6 +338,11 @@ def test_bad_class_names_and_options(make_model):
         YoloOptions(pad_value=300)
     with pytest.raises(ShapeError, match="`input_size` must be \\(width, height\\)"):
         YoloOptions(input_size=(64,))
+    with pytest.raises(ShapeError, match="`input_size` must be \\(width, height\\)"):
+        YoloOptions(input_size=640)
+    with pytest.raises(DTypeError, match="`options` must be DetectorOptions or None, got dict"):
+        OnnxYoloDetector(path, NAMES, options={"score_threshold": 0.5})
+    assert OnnxYoloDetector(path, NAMES, DetectorOptions(score_threshold=0.75)).options.layout == "auto"
 
 
 def test_missing_onnxruntime_names_the_extra(monkeypatch, make_model):

@@ -100,3 +100,9 @@ def test_silhouette_detector_bad_input():
         SilhouetteDetector(CAM, [(BEAKER, np.eye(3))])
     with pytest.raises(InputError, match="`camera` must be a Camera"):
         SilhouetteDetector("cam", [(BEAKER, np.eye(4))])
+    with pytest.raises(DTypeError, match="`placements\\[1\\]\\[0\\]` must be a geolevel Container, got str"):
+        SilhouetteDetector(CAM, [(BEAKER, np.eye(4)), ("beaker", np.eye(4))])
+    with pytest.raises(DTypeError, match="`placements` must be a sequence of \\(Container, camera_from_container\\) pairs, got NoneType"):
+        SilhouetteDetector(CAM, None)
+    with pytest.raises(DTypeError, match="`placements` must be a sequence .* got str"):
+        SilhouetteDetector(CAM, "beaker")
