@@ -316,5 +316,5 @@ def _image_path(folder: Path, im_id: int, required: bool = True):
         if p.is_file():
             return p
     if required:
-        raise MissingFileError(f"{folder / f'{im_id:06d}.png'} does not exist")
+        raise MissingFileError(f"{folder / f'{im_id:06d}'}.png, .jpg, .jpeg or .tif does not exist")
     return None

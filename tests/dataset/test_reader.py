@@ -322,7 +322,7 @@ def test_image_size_mismatch(written):
 def test_missing_image(written):
     root, _, _ = written
     (scene(root) / "rgb" / "000003.png").unlink()
-    with pytest.raises(MissingFileError, match=r"test/000001/rgb/000003.png does not exist"):
+    with pytest.raises(MissingFileError, match=r"test/000001/rgb/000003.png, .jpg, .jpeg or .tif does not exist"):
         read_all(root)
     (scene(root) / "rgb" / "000003.png").write_text("not an image")
     with pytest.raises(DatasetError, match=r"rgb/000003.png: not a readable image"):
