@@ -16,7 +16,7 @@ from pathlib import Path
 from .errors import DatasetError, MissingFileError
 
 
-def read_json(path, *, what: str = "", error=DatasetError, required: bool = True):
+def read_json(path, *, what: str = "", error=DatasetError, required: bool = True, unique_keys: bool = False):
     """Parsed JSON of ``path``; None when absent and not ``required``.
 
     Parameters
@@ -24,17 +24,40 @@ def read_json(path, *, what: str = "", error=DatasetError, required: bool = True
     what : str
         What the file is, for the missing-file message ("camera file").
     error : exception class
-        Raised (with the path) when the file is not valid JSON.
+        Raised (with the path) when the file is not valid JSON, or with ``unique_keys`` when an
+        object gives a key twice (a dict keeps only the last: the first would be lost silently).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "p.json"
+    >>> _ = p.write_text('{"a": 1, "a": 2}')
+    >>> read_json(p)
+    {'a': 2}
+    >>> read_json(p, unique_keys=True)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DatasetError: .../p.json: key 'a' is given twice
     """
     path = Path(path)
     if not path.is_file():
         if required:
             raise MissingFileError(f"{what + ' ' if what else ''}{path} does not exist")
         return None
+    repeated = []
+
+    def pairs(items):
+        keys = [k for k, _ in items]
+        repeated.extend(k for i, k in enumerate(keys) if k in keys[:i])
+        return dict(items)
+
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text(), object_pairs_hook=pairs if unique_keys else None)
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise error(f"{path}: not valid JSON: {err}") from err
+    if repeated:
+        raise error(f"{path}: key {repeated[0]!r} is given twice")
+    return data
 
 
 def json_text(data, indent: int = 1) -> str:
