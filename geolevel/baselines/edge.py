@@ -22,9 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera import Camera
+from ..container import Container
+from ..errors import DTypeError, InputError
 from ..estimate.evidence import evidence
 from ..estimate.regions import region
 from ..fitting import CubicBezierModel, LineModel, ransac
+from ..transforms import as_rigid
+from ..validate import as_image, as_instance, as_items, as_points, as_scalar
 
 #: RANSAC inlier distance (px) of the edge points.
 EDGE_INLIER_PX = 2.0
@@ -37,11 +42,53 @@ def strongest_edge_line(image, camera, container, camera_from_container, occlude
     ``model_class`` is the curve fit by RANSAC through the per-column edge points: `LineModel`
     (the classical reference) or `CubicBezierModel` (a free-form curve: the estimator's Bezier
     without its level-plane constraint, the "no geometric constraint" ablation).
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+        uint8, uint16 or float in [0, 1], of ``camera``'s size.
+    camera : Camera
+    container : Container
+    camera_from_container : (4, 4) float64 array
+        The container's pose, rigid.
+    occluders : sequence of (M, 2) float64 arrays
+        Image outlines of nearer containers, whose pixels are not searched.
+    margin_px : float
+        Pixels (>= 0) kept off the container's outline.
+    model_class : LineModel or CubicBezierModel
+
+    Raises
+    ------
+    DTypeError, ShapeError, InputError
+        An argument of the wrong type or shape, a non-finite image, an image not of the camera's
+        size, a negative ``margin_px``.
+
+    Examples
+    --------
+    >>> from geolevel import Camera
+    >>> from geolevel.container import cylinder
+    >>> cam = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+    >>> c = cylinder("b", outer_radius=0.035, height=0.095, wall=0.002, bottom=0.003)
+    >>> strongest_edge_line(np.zeros((48, 64, 3), np.uint8), cam, c, np.eye(4))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `image` is 64x48, the camera is 640x480
     """
+    as_instance("camera", camera, Camera, "geolevel Camera")
+    as_instance("container", container, Container, "geolevel Container")
+    img = as_image("image", image)
+    if img.shape[:2] != (camera.height, camera.width):
+        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    camera_from_container = as_rigid("camera_from_container", camera_from_container)
+    occluders = [as_points(f"occluders[{i}]", o, 2)
+                 for i, o in enumerate(as_items("occluders", occluders, "(M, 2) outline arrays", array_ndim=(3,)))]
+    margin_px = as_scalar("margin_px", margin_px, nonnegative=True)
+    if not (isinstance(model_class, type) and issubclass(model_class, (LineModel, CubicBezierModel))):
+        raise DTypeError(f"`model_class` must be LineModel or CubicBezierModel, got {model_class!r}")
     reg = region(camera, camera_from_container, container, occluders, margin_px=margin_px)
     if reg is None or reg.usable.sum() < 50:
         return np.zeros((0, 2))
-    ev = evidence(image, reg.box, reg.mask)
+    ev = evidence(img, reg.box, reg.mask)
     # |d/dy| of the rectified channels: near-horizontal edges only.
     gy2 = np.where(reg.usable, ev.jyy - 0.5 * np.abs(ev.jxy), -np.inf)
     cols = np.flatnonzero(reg.usable.any(axis=0))

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_points, as_scalar
+from ..validate import as_array, as_image, as_instance, as_int, as_points, as_scalar
 
 #: Growth of the crop box on each side, as a fraction of the silhouette's width and height:
 #: room for the outline's polygonization and a pose error of a few pixels.
@@ -50,6 +50,10 @@ CROP_MARGIN = 0.08
 
 #: Probability above which a pixel is liquid (the network's loss is balanced at 0.5).
 THRESHOLD = 0.5
+
+#: Largest crop box side, as a multiple of the image's side: the box is resized to ``S``, so the
+#: image would fill under a quarter of the network's input; it also bounds `crop_image`'s buffer.
+MAX_BOX_SCALE = 4
 
 
 def crop_box(outline, image_size, margin: float = CROP_MARGIN):
@@ -68,7 +72,8 @@ def crop_box(outline, image_size, margin: float = CROP_MARGIN):
     -------
     (x0, y0, x1, y1) tuple of int or None
         Pixels ``x0 <= x < x1``, ``y0 <= y < y1``; may reach outside the image. None when the
-        outline has fewer than 3 points or its box misses the image.
+        outline has fewer than 3 points, its box misses the image, or a side of the box is over
+        `MAX_BOX_SCALE` times the image's (a container too near to crop).
 
     Examples
     --------
@@ -79,9 +84,7 @@ def crop_box(outline, image_size, margin: float = CROP_MARGIN):
     """
     xy = as_points("outline", outline, 2)
     margin = as_scalar("margin", margin, nonnegative=True)
-    if len(image_size) != 2:
-        raise ShapeError(f"`image_size` must be (width, height), got {image_size!r}")
-    W, H = as_int("image_size", image_size[0], minimum=1), as_int("image_size", image_size[1], minimum=1)
+    W, H = _image_size(image_size)
     if len(xy) < 3:
         return None
     lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -89,6 +92,8 @@ def crop_box(outline, image_size, margin: float = CROP_MARGIN):
     x0, y0 = np.floor(lo - grow).astype(int)
     x1, y1 = np.ceil(hi + grow).astype(int) + 1
     if x1 <= 0 or y1 <= 0 or x0 >= W or y0 >= H:
+        return None
+    if x1 - x0 > MAX_BOX_SCALE * W or y1 - y0 > MAX_BOX_SCALE * H:
         return None
     return int(x0), int(y0), int(x1), int(y1)
 
@@ -100,10 +105,16 @@ def crop_image(image, box, size: int) -> np.ndarray:
     ----------
     image : (H, W) or (H, W, 3) array
         uint8, uint16 or float in 0..1; a grey image is repeated over the three channels.
-    box : (x0, y0, x1, y1)
-        From `crop_box`.
+    box : (x0, y0, x1, y1) ints
+        From `crop_box`: integers (a float box is refused, not rounded), ``x1 > x0``,
+        ``y1 > y0``, each side at most `MAX_BOX_SCALE` times the image's.
     size : int
         The network's input side ``S``.
+
+    Raises
+    ------
+    DTypeError, ShapeError, InputError
+        ``image`` is no image (`geolevel.validate.as_image`), or ``box`` breaks the above.
 
     Examples
     --------
@@ -116,8 +127,8 @@ def crop_image(image, box, size: int) -> np.ndarray:
 
     img = as_image("image", image)
     size = as_int("size", size, minimum=1)
-    x0, y0, x1, y1 = _box(box)
     H, W = img.shape[:2]
+    x0, y0, x1, y1 = _box(box, (W, H))
     scale = {np.dtype(np.uint8): 1 / 255, np.dtype(np.uint16): 1 / 65535}.get(img.dtype, 1.0)
     roi = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
     cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
@@ -131,30 +142,43 @@ def crop_image(image, box, size: int) -> np.ndarray:
 def paste_probability(prob, box, image_size) -> np.ndarray:
     """An ``(S, S)`` map of a crop resized back onto its ``box``: ``(H, W)`` float32, 0 outside it.
 
+    ``image_size`` is ``(width, height)``; ``box`` is checked as by `crop_image`.
+
     Examples
     --------
     >>> out = paste_probability(np.ones((8, 8), np.float32), (-2, 1, 3, 4), (6, 5))
     >>> out.shape, int(out.sum())
     ((5, 6), 9)
     """
-    p = np.asarray(prob, dtype=np.float32)
+    p = as_array("prob", prob, "an (S, S) float array").astype(np.float32)
     if p.ndim != 2:
         raise ShapeError(f"`prob` must be an (S, S) array, got shape {p.shape}")
-    W, H = as_int("image_size", image_size[0], minimum=1), as_int("image_size", image_size[1], minimum=1)
+    W, H = _image_size(image_size)
     out = np.zeros((H, W), np.float32)
-    x0, y0, x1, y1 = _box(box)
+    x0, y0, x1, y1 = _box(box, (W, H))
     part, (cx0, cy0, cx1, cy1) = _box_map(p, (x0, y0, x1, y1), (W, H))
     if part is not None:
         out[cy0:cy1, cx0:cx1] = part
     return out
 
 
-def _box(box):
-    if len(box) != 4:
+def _image_size(image_size):
+    if isinstance(image_size, (str, bytes)) or not hasattr(image_size, "__len__") or len(image_size) != 2:
+        raise ShapeError(f"`image_size` must be (width, height), got {image_size!r}")
+    return as_int("image_size", image_size[0], minimum=1), as_int("image_size", image_size[1], minimum=1)
+
+
+def _box(box, image_size):
+    """``box`` as four ints with x1 > x0, y1 > y0, no side over `MAX_BOX_SCALE` times the image's."""
+    if isinstance(box, (str, bytes)) or not hasattr(box, "__len__") or len(box) != 4:
         raise ShapeError(f"`box` must be (x0, y0, x1, y1), got {box!r}")
-    x0, y0, x1, y1 = (int(v) for v in box)
+    x0, y0, x1, y1 = (as_int(f"box[{i}]", v) for i, v in enumerate(box))
     if x1 <= x0 or y1 <= y0:
-        raise InputError(f"`box` must have x1 > x0 and y1 > y0, got {tuple(box)}")
+        raise InputError(f"`box` must have x1 > x0 and y1 > y0, got {(x0, y0, x1, y1)}")
+    W, H = image_size
+    if x1 - x0 > MAX_BOX_SCALE * W or y1 - y0 > MAX_BOX_SCALE * H:
+        raise InputError(f"`box` must be at most {MAX_BOX_SCALE} times the {W}x{H} image on each side, "
+                         f"got {x1 - x0}x{y1 - y0}")
     return x0, y0, x1, y1
 
 
@@ -281,6 +305,12 @@ class OnnxLiquidSegmenter:
     def probabilities(self, crops) -> np.ndarray:
         """The network on ``(N, S, S, 3)`` float32 crops (`crop_image`): ``(N, S, S)`` probabilities.
 
+        Raises
+        ------
+        ShapeError, InputError
+            Crops of another shape or non-finite; an output of the wrong shape, non-finite or
+            outside [0, 1] (logits: the graph lacks its sigmoid), naming the file and output.
+
         Examples
         --------
         A graph whose "probability" is the crop's red channel:
@@ -298,9 +328,11 @@ class OnnxLiquidSegmenter:
         >>> seg.probabilities(crops).sum(axis=(1, 2)).tolist()
         [0.0, 128.0]
         """
-        x = np.asarray(crops, dtype=np.float32)
+        x = as_array("crops", crops, f"an (N, {self.size}, {self.size}, 3) float array").astype(np.float32)
         if x.ndim != 4 or x.shape[1:] != (self.size, self.size, 3):
             raise ShapeError(f"`crops` must be an (N, {self.size}, {self.size}, 3) array, got shape {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise InputError(f"`crops` must be finite, got {int(np.sum(~np.isfinite(x)))} non-finite values")
         if len(x) == 0:
             return np.zeros((0, self.size, self.size), np.float32)
         x = np.ascontiguousarray(x.transpose(0, 3, 1, 2))
@@ -311,6 +343,13 @@ class OnnxLiquidSegmenter:
         y = np.concatenate(outs, axis=0)
         if y.shape != (len(x), 1, self.size, self.size):
             raise ShapeError(f"`path` {self.path}: the output must be (N, 1, {self.size}, {self.size}), got {y.shape}")
+        out = f"`path` {self.path}: the output '{self._output_name}'"
+        if not np.issubdtype(y.dtype, np.floating):
+            raise InputError(f"{out} must be float, got {y.dtype}")
+        if not np.all(np.isfinite(y)):
+            raise InputError(f"{out} has {int(np.sum(~np.isfinite(y)))} non-finite values")
+        if not (y.min() >= 0.0 and y.max() <= 1.0):
+            raise InputError(f"{out} must be probabilities in [0, 1] (a sigmoid in the graph), got {y.min():g}..{y.max():g}")
         return y[:, 0].astype(np.float32)
 
     def lines(self, image, camera, placements) -> list[np.ndarray]:
@@ -327,7 +366,14 @@ class OnnxLiquidSegmenter:
         -------
         list of (N, 2) float64 arrays
             Per container, one point per image column, left to right; ``(0, 2)`` when the
-            network sees no liquid in it (or it is outside the image).
+            network sees no liquid in it (or it is outside the image, or too near to crop:
+            `crop_box`).
+
+        Raises
+        ------
+        DTypeError, ShapeError, InputError
+            ``camera`` is not a Camera, ``image`` is no image of its size, a placement is not a
+            ``(Container, rigid (4, 4) pose)`` pair (`geolevel.estimate.api.check_placements`).
 
         Examples
         --------
@@ -357,14 +403,16 @@ class OnnxLiquidSegmenter:
         """
         import cv2
 
-        from ..estimate.api import outlines_by_depth
+        from ..camera import Camera
+        from ..estimate.api import check_placements, outlines_by_depth
         from ..projection import silhouette_polygon
         from .masks import line_from_liquid_mask
 
+        as_instance("camera", camera, Camera, "geolevel Camera")
         img = as_image("image", image)
         if img.shape[:2] != (camera.height, camera.width):
             raise ShapeError(f"`image` must be {camera.height}x{camera.width} (the camera's), got {img.shape[:2]}")
-        placements = list(placements)
+        placements = check_placements(placements)
         size = (camera.width, camera.height)
         outlines = [silhouette_polygon(camera, T, c) for c, T in placements]
         occluders = [occ for occ, _ in outlines_by_depth(camera, placements)]

@@ -22,25 +22,88 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import DatasetError, InputError, ShapeError
 from ..jsonfile import read_json
+from ..validate import as_array, as_instance, as_points
 
 #: SPILL's keypoint names, in its channel order.
 NAMES = ("bottom_front", "top_front", "top_left", "top_right", "fluid_level")
 
 
-def spill_fill_ratio(keypoints: dict) -> float | None:
-    """SPILL's fill: the fluid keypoint's pixel distance from the bottom over the glass's, or None."""
-    try:
-        bf, tf, fl = (np.asarray(keypoints[k], dtype=np.float64) for k in ("bottom_front", "top_front", "fluid_level"))
-    except (KeyError, TypeError, ValueError):
+def spill_fill_ratio(keypoints: Mapping) -> float | None:
+    """SPILL's fill: the fluid keypoint's pixel distance from the bottom over the glass's, or None.
+
+    Parameters
+    ----------
+    keypoints : dict of name to [x, y]
+        Image pixels; ``bottom_front``, ``top_front`` and ``fluid_level`` are read. A keypoint
+        that is absent, None or NaN is missing.
+
+    Returns
+    -------
+    float or None
+        None when one of the three is missing or the glass has no height in the image.
+
+    Raises
+    ------
+    DTypeError, ShapeError, InputError
+        ``keypoints`` is not a dict, or a keypoint is not a point ``[x, y]`` or is infinite.
+
+    Examples
+    --------
+    >>> spill_fill_ratio({"bottom_front": [0, 10], "top_front": [0, 0], "fluid_level": [0, 7.5]})
+    0.25
+    >>> spill_fill_ratio({"bottom_front": [0, 10], "top_front": [0, 0]}) is None
+    True
+    >>> spill_fill_ratio({"bottom_front": [0, 10], "top_front": [0, float("inf")], "fluid_level": [0, 7.5]})
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `keypoints['top_front']` must be finite (NaN or None: missing), got [0.0, inf]
+    """
+    as_instance("keypoints", keypoints, Mapping, "dict of keypoint name to [x, y]")
+    pts = []
+    for k in ("bottom_front", "top_front", "fluid_level"):
+        v = keypoints.get(k)
+        if v is None:
+            pts.append(None)
+            continue
+        name = f"keypoints[{k!r}]"
+        p = as_array(name, v, "an [x, y] point").astype(np.float64)
+        if p.shape != (2,):
+            raise ShapeError(f"`{name}` must be an [x, y] point, got shape {p.shape}")
+        if np.any(np.isinf(p)):
+            raise InputError(f"`{name}` must be finite (NaN or None: missing), got {p.tolist()}")
+        pts.append(p if np.all(np.isfinite(p)) else None)
+    if any(p is None for p in pts):
         return None
+    bf, tf, fl = pts
     span = float(np.linalg.norm(tf - bf))
-    if not span > 0 or not np.all(np.isfinite(fl)):
+    if not span > 0:
         return None
     return float(np.linalg.norm(fl - bf) / span)
+
+
+def _index(path, n, e, field):
+    """The integer ``e[field]`` of entry ``n`` (a JSON integer: not a bool, not 0.7 nor "0")."""
+    v = e[field]
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise DatasetError(f"{path}: entry {n}: `{field}` must be an integer, got {type(v).__name__} {v!r}")
+    return v
+
+
+def _point(path, n, name, v):
+    """A keypoint value of entry ``n`` as a finite ``(2,)`` array, or an error naming both."""
+    ok = isinstance(v, list) and len(v) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
+    if not ok:
+        raise DatasetError(f"{path}: entry {n}: `{name}` must be [x, y] (numbers) or null, got {v!r}")
+    p = np.asarray(v, dtype=np.float64)
+    if not np.all(np.isfinite(p)):
+        raise DatasetError(f"{path}: entry {n}: `{name}` must be finite (null for a missing keypoint), got {v!r}")
+    return p
 
 
 def read_spill_predictions(path, dataset, split: str) -> dict:
@@ -49,8 +112,9 @@ def read_spill_predictions(path, dataset, split: str) -> dict:
     Raises
     ------
     DatasetError
-        Not a list of entries, a missing field, an unknown keypoint name, an instance that is not
-        in the dataset split, an instance given twice: naming the entry.
+        Not a list of entries, a missing field, an ``im_id`` or ``gt_idx`` that is not an integer,
+        an unknown keypoint name, a keypoint that is not ``[x, y]`` of finite numbers or null, an
+        instance that is not in the dataset split, an instance given twice: naming the entry.
 
     Examples
     --------
@@ -70,7 +134,7 @@ def read_spill_predictions(path, dataset, split: str) -> dict:
     for n, e in enumerate(raw):
         if not isinstance(e, dict) or set(e) != {"scene", "im_id", "gt_idx", "keypoints"}:
             raise DatasetError(f"{path}: entry {n} must have exactly scene, im_id, gt_idx and keypoints")
-        key = (str(e["scene"]), int(e["im_id"]), int(e["gt_idx"]))
+        key = (str(e["scene"]), _index(path, n, e, "im_id"), _index(path, n, e, "gt_idx"))
         if key not in known:
             raise DatasetError(f"{path}: entry {n} {key} names no instance of {dataset.root} [{split}]")
         if key in out:
@@ -83,10 +147,7 @@ def read_spill_predictions(path, dataset, split: str) -> dict:
         for j, name in enumerate(NAMES):
             v = kp.get(name)
             if v is not None:
-                p = np.asarray(v, dtype=np.float64)
-                if p.shape != (2,):
-                    raise DatasetError(f"{path}: entry {n}: `{name}` must be [x, y], got {v!r}")
-                pts[j] = p
+                pts[j] = _point(path, n, name, v)
         out[key] = pts
     return out
 
@@ -126,10 +187,27 @@ def level_from_fluid_keypoint(camera, camera_from_container, container, xy, up_i
     return float(np.clip(h, 0.0, container.max_height(up_in)))
 
 
+def _keypoints(key, pred) -> np.ndarray:
+    """One prediction of `score_spill` as a ``(5, 2)`` float64 array, NaN (missing) but no infinity."""
+    name = f"predictions[{key!r}]"
+    p = as_points(name, pred, 2, finite=False)
+    if p.shape != (len(NAMES), 2):
+        raise ShapeError(f"`{name}` must be ({len(NAMES)}, 2) keypoints ({', '.join(NAMES)}), got shape {p.shape}")
+    if np.any(np.isinf(p)):
+        raise InputError(f"`{name}` must be finite or NaN (a missing keypoint), got {int(np.sum(np.isinf(p)))} infinite values")
+    return p
+
+
 def score_spill(dataset, split: str, predictions: dict) -> dict:
     """Keypoint errors, SPILL's pixel fill and the level from the fluid keypoint, over a split.
 
-    Every annotated instance counts; one without a prediction is a miss (``missing``).
+    Every annotated instance counts; one without a prediction (or with None) is a miss (``missing``).
+
+    Parameters
+    ----------
+    predictions : dict of (scene, im_id, gt_idx) to (5, 2) float64 array or None
+        Keypoints in image pixels in `NAMES` order, NaN where missing
+        (`read_spill_predictions`).
 
     Returns
     -------
@@ -138,6 +216,15 @@ def score_spill(dataset, split: str, predictions: dict) -> dict:
         pixel ratio against the true height fraction, median), ``height_abs_err_mm`` (median),
         ``mape`` (misses as 100 %), ``n``, ``missing``, ``not_applicable`` (instances that are not
         upright round containers, which SPILL's keypoints do not describe).
+
+    Raises
+    ------
+    DTypeError
+        ``predictions`` is not a dict.
+    ShapeError, InputError
+        A prediction that is not ``(5, 2)`` or holds infinite values, naming its key.
+    DatasetError
+        Predicted instances that are not in the split, naming the first.
 
     Examples
     --------
@@ -153,9 +240,13 @@ def score_spill(dataset, split: str, predictions: dict) -> dict:
     from ..glasses.keypoints_gt import instance_keypoints
     from ..metrics import keypoint_errors
 
+    as_instance("predictions", predictions, Mapping, "dict of (scene, im_id, gt_idx) to (5, 2) keypoints")
+    predictions = {key: None if pred is None else _keypoints(key, pred) for key, pred in predictions.items()}
     errs, fill_err, h_err, rel, missing, n, other = [], [], [], [], 0, 0, 0
+    known = set()
     for frame in dataset.frames(split, load_images=False):
         for inst in frame.instances:
+            known.add((frame.scene, frame.im_id, inst.gt_idx))
             t = inst.truth
             if t is None:
                 continue
@@ -182,6 +273,9 @@ def score_spill(dataset, split: str, predictions: dict) -> dict:
                 else:
                     h_err.append(abs(h - t.height) * 1e3)
                     rel.append(abs(h - t.height) / t.height)
+    extra = sorted(set(predictions) - known, key=repr)
+    if extra:
+        raise DatasetError(f"{len(extra)} predicted instances are not in {dataset.root} [{split}]; first: {extra[0]}")
     E = np.array(errs) if errs else np.zeros((0, 5))
 
     def stats(a):

@@ -16,6 +16,7 @@ from onnx import TensorProto, helper, numpy_helper  # noqa: E402
 from geolevel import Camera  # noqa: E402
 from geolevel.baselines.learned import (  # noqa: E402
     CROP_MARGIN,
+    MAX_BOX_SCALE,
     OnnxLiquidSegmenter,
     crop_box,
     crop_image,
@@ -25,7 +26,7 @@ from geolevel.baselines.learned import (  # noqa: E402
 )
 from geolevel.container import cylinder  # noqa: E402
 from geolevel.dataset import Dataset  # noqa: E402
-from geolevel.errors import InputError, MissingFileError, OptionalDependencyError, ShapeError  # noqa: E402
+from geolevel.errors import DTypeError, InputError, MissingFileError, OptionalDependencyError, ShapeError  # noqa: E402
 from geolevel.evaluation import score_lines  # noqa: E402
 from geolevel.projection import silhouette_polygon  # noqa: E402
 from geolevel.transforms import invert, look_at  # noqa: E402
@@ -220,3 +221,77 @@ def test_shipped_model_runs_on_a_fixture_image():
     crops = np.stack([crop_image(frame.rgb, (0, 0, 64, 64), seg.size)] * 2)
     probs = seg.probabilities(crops)
     assert probs.shape == (2, seg.size, seg.size) and probs.min() >= 0 and probs.max() <= 1
+
+
+def affine_model(path, scale, bias, size=16):
+    """A graph whose output is ``scale * red + bias``: logits or NaN when it should be probabilities."""
+    x = helper.make_tensor_value_info("crops", TensorProto.FLOAT, ["n", 3, size, size])
+    y = helper.make_tensor_value_info("out", TensorProto.FLOAT, ["n", 1, size, size])
+    inits = [numpy_helper.from_array(np.array([v], np.int64), n) for n, v in (("start", 0), ("stop", 1), ("axis", 1))]
+    inits += [numpy_helper.from_array(np.float32(scale), "scale"), numpy_helper.from_array(np.float32(bias), "bias")]
+    nodes = [helper.make_node("Slice", ["crops", "start", "stop", "axis"], ["red"]),
+             helper.make_node("Mul", ["red", "scale"], ["scaled"]), helper.make_node("Add", ["scaled", "bias"], ["out"])]
+    graph = helper.make_graph(nodes, "affine", [x], [y], inits)
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], ir_version=8), str(path))
+    return path
+
+
+@pytest.mark.parametrize("scale, bias, match", [
+    (10.0, -5.0, r"the output 'out' must be probabilities in \[0, 1\].*got -5..5"),
+    (1.0, np.nan, "the output 'out' has 256 non-finite values"),
+])
+def test_outputs_that_are_no_probabilities_are_refused(tmp_path, scale, bias, match):
+    path = affine_model(tmp_path / "m.onnx", scale, bias)
+    crops = np.zeros((1, 16, 16, 3), np.float32)
+    crops[0, 8:, :, 0] = 1.0
+    with pytest.raises(InputError, match=rf"`path` {tmp_path / 'm.onnx'}: " + match):
+        OnnxLiquidSegmenter(path).probabilities(crops)
+    assert OnnxLiquidSegmenter(affine_model(tmp_path / "ok.onnx", 1.0, 0.0)).probabilities(crops).sum() == 128.0
+
+
+def test_bad_crops_are_named(tmp_path):
+    seg = OnnxLiquidSegmenter(red_model(tmp_path / "red.onnx", size=16))
+    with pytest.raises(InputError, match="`crops` must be finite"):
+        seg.probabilities(np.full((1, 16, 16, 3), np.nan, np.float32))
+    with pytest.raises(DTypeError, match="`crops` must be"):
+        seg.probabilities("abc")
+
+
+def test_lines_check_camera_and_placements(red):
+    cam, beaker, T, _, image, _ = scene(300)
+    seg = OnnxLiquidSegmenter(red)
+    with pytest.raises(DTypeError, match="`camera` must be a geolevel Camera, got NoneType"):
+        seg.lines(image, None, [(beaker, T)])
+    with pytest.raises(DTypeError, match=r"`placements\[0\]` must be a \(Container, camera_from_container\) pair"):
+        seg.lines(image, cam, [beaker])
+    with pytest.raises(DTypeError, match="`placements` must be a sequence"):
+        seg.lines(image, cam, None)
+
+
+@pytest.mark.parametrize("box, err, match", [
+    ((np.nan, 0, 10, 10), DTypeError, r"`box\[0\]` must be an integer, got float nan"),
+    ((0.5, 0, 10.7, 10), DTypeError, r"`box\[0\]` must be an integer, got float 0.5"),
+    ((0, 0, 10 ** 6, 10 ** 6), InputError, "`box` must be at most 4 times the 64x48 image on each side, got 1000000x1000000"),
+    (5, ShapeError, r"`box` must be \(x0, y0, x1, y1\)"),
+])
+def test_crop_image_refuses_bad_boxes(box, err, match):
+    img = np.zeros((48, 64, 3), np.uint8)
+    with pytest.raises(err, match=match):
+        crop_image(img, box, 16)
+    with pytest.raises(err, match=match):
+        paste_probability(np.ones((8, 8)), box, (64, 48))
+    assert crop_image(img, (-64 * (MAX_BOX_SCALE - 1), 0, 64, 48), 16).shape == (16, 16, 3)  # the largest box
+
+
+def test_image_size_must_be_a_pair():
+    outline = np.array([[10.0, 20.0], [30.0, 20.0], [30.0, 60.0]])
+    with pytest.raises(ShapeError, match="`image_size` must be \\(width, height\\), got 64"):
+        crop_box(outline, 64)
+    with pytest.raises(ShapeError, match="`image_size` must be \\(width, height\\), got \\(6,\\)"):
+        paste_probability(np.ones((8, 8)), (0, 0, 4, 4), (6,))
+
+
+def test_crop_box_of_a_container_too_near_is_none():
+    outline = np.array([[-900.0, -900.0], [900.0, -900.0], [900.0, 900.0]])
+    assert crop_box(outline, (640, 480), margin=0.0) == (-900, -900, 901, 901)
+    assert crop_box(outline * 2, (640, 480), margin=0.0) is None
