@@ -34,8 +34,8 @@ def _as_float_array(name: str, value) -> np.ndarray:
     return arr
 
 
-def as_array(name: str, value, expected: str) -> np.ndarray:
-    """``value`` as a numpy array of its own numeric dtype (bool excluded), or an error naming ``name``.
+def as_array(name: str, value, expected: str, *, allow_bool: bool = False) -> np.ndarray:
+    """``value`` as a numpy array of its own numeric dtype (bool excluded unless ``allow_bool``), or an error naming ``name``.
 
     ``expected`` completes the message: "`name` must be <expected>, got ...".
 
@@ -54,7 +54,7 @@ def as_array(name: str, value, expected: str) -> np.ndarray:
         arr = np.asarray(value)
     except (TypeError, ValueError) as err:
         raise DTypeError(f"`{name}` must be {expected}, got {type(value).__name__}") from err
-    if arr.dtype.kind not in "iuf":
+    if arr.dtype.kind not in ("biuf" if allow_bool else "iuf"):
         raise DTypeError(f"`{name}` must be {expected}, got dtype {arr.dtype}")
     return arr
 

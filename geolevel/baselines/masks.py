@@ -12,20 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DTypeError, InputError, ShapeError
+from ..errors import InputError, ShapeError
+from ..validate import as_array
 
 
 def _binary_mask(name: str, value) -> np.ndarray:
     """``value`` as an ``(H, W)`` bool array if it is bool, or numbers all 0/1 or all 0/255."""
     expected = "an (H, W) bool mask, or one of 0 and 1 (or 0 and 255)"
-    if value is None or isinstance(value, (str, bytes)):
-        raise DTypeError(f"`{name}` must be {expected}, got {type(value).__name__}")
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:
-        raise DTypeError(f"`{name}` must be {expected}, got {type(value).__name__}") from err
-    if arr.dtype.kind not in "biuf":
-        raise DTypeError(f"`{name}` must be {expected}, got dtype {arr.dtype}")
+    arr = as_array(name, value, expected, allow_bool=True)
     if arr.ndim != 2:
         raise ShapeError(f"`{name}` must be an (H, W) array, got shape {arr.shape}")
     if arr.dtype.kind == "b":
