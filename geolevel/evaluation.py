@@ -2,7 +2,8 @@
 
 Per-instance results follow the ``geolevel eval --json`` schema of the dataset format; a result
 that is not "ok" counts as a miss in every metric (in MAPE as a predicted level of 0, an error
-of 100 %), unless the "dtld" mode of the contact-line metric is asked for separately.
+of 100 %), unless the "dtld" mode of the contact-line metric is asked for separately; another
+system's line that gives no level (`score_lines`, "no_level") is still scored as a line.
 """
 
 from __future__ import annotations
@@ -263,8 +264,10 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
     Parameters
     ----------
     lines : dict of (scene, im_id, gt_idx) to (N, 2) array or None
-        Its lines in image pixels; None (or a missing key) is an instance without a prediction,
-        counted as a miss and reported in ``metrics["missing"]``.
+        Its lines in image pixels; None, ``[]``, fewer than 4 points or a missing key is an
+        instance without a prediction, counted as a miss and reported in ``metrics["missing"]``.
+        A line that gives no level (status ``"no_level"``) is a prediction: its CL-IoU counts,
+        its level is a miss. Keys of instances without liquid truth are counted as skipped.
     meniscus_top : bool
         The system's line is the top of the meniscus (subtract the wall's expected rise).
 
@@ -287,11 +290,13 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
     missing = 0
     for frame in dataset.frames(split, load_images=False):
         for inst in frame.instances:
+            key = (frame.scene, frame.im_id, inst.gt_idx)
+            known.add(key)  # an instance without liquid truth is known, and counted as skipped
             if inst.truth is None:
                 continue
-            key = (frame.scene, frame.im_id, inst.gt_idx)
-            known.add(key)
             line = lines.get(key)
+            if line is not None and np.size(line) == 0:
+                line = None  # [] is "no detection" (TCLD's own value)
             if line is not None:
                 line = as_points(f"lines[{key}]", line, 2, finite=False)
                 line = line[np.all(np.isfinite(line), axis=1)]
@@ -306,7 +311,7 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
                     why = f"no level from the line: {err}"
                 if h is None and not why:
                     why = "no level from the line: fewer than 4 of its rays meet the container's inner wall"
-            if h is None:
+            if line is None or len(line) < 4:
                 missing += 1
             est = _LineEstimate(line, h, inst.container.volume(h, inst.up_in_container) if h is not None else None, why)
             run.instances.append(_record(frame, inst, est, 0.0))

@@ -47,8 +47,11 @@ def read_json(path, *, what: str = "", error=DatasetError, required: bool = True
     repeated = []
 
     def pairs(items):
-        keys = [k for k, _ in items]
-        repeated.extend(k for i, k in enumerate(keys) if k in keys[:i])
+        seen = set()
+        for k, _ in items:
+            if k in seen:
+                repeated.append(k)
+            seen.add(k)
         return dict(items)
 
     try:

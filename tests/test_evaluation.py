@@ -91,3 +91,28 @@ def test_results_json_is_strict_json_when_nothing_is_answered():
     run = evaluate(Dataset(DATA), "val", EstimatorOptions(height_range=(0.0, 2e-3)), limit=1)
     text = json_text({"metrics": run.metrics})
     assert "NaN" not in text and json.loads(text)["metrics"]["mape_answered"] is None
+
+
+def test_an_empty_line_is_no_prediction_and_missing_counts_only_those():
+    ds = Dataset(DATA)
+    good = _truth_lines(ds, limit=1)
+    keys = sorted(good)
+    lines = {keys[0]: [], keys[1]: good[keys[1]] + [2000.0, 0.0]}   # TCLD's "no detection", and a line off the image
+    m = score_lines(ds, "val", lines).metrics
+    assert m["statuses"]["no_level"] == 1
+    assert m["missing"] == m["statuses"]["no_prediction"]            # the off-image line is a prediction, not missing
+
+
+def test_a_line_for_an_instance_without_liquid_truth_is_skipped_not_foreign(tmp_path):
+    root = tmp_path / "ds"
+    shutil.copytree(DATA / "models", root / "models")
+    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
+    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
+    data = json.loads(liquid.read_text())
+    first = sorted(data, key=int)[0]
+    del data[first]
+    liquid.write_text(json.dumps(data))
+    ds = Dataset(root)
+    frame = next(ds.frames("val", load_images=False))
+    run = score_lines(ds, "val", {("000003", frame.im_id, 0): []})   # it said "not in the dataset"
+    assert run.metrics["skipped_no_truth"]["n"] >= 1

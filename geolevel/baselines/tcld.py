@@ -25,10 +25,12 @@ from ..validate import as_array, as_matrix
 #: TCLD's crop size (px).
 CROP = 512
 
-#: How far (crop px) a predicted point may lie outside ``[0, CROP]``: nothing bounds a regressed
-#: Bezier to the crop, and a line ending at the container's wall (the box's edge) can overshoot
-#: it by a few pixels; points in another frame (image pixels, another crop size) lie far beyond.
-CROP_SLACK_PX = 8.0
+#: How far (crop px) a predicted point may lie outside ``[0, CROP]``: a whole crop. Nothing bounds
+#: a regressed Bezier to the crop, and the box is a detector's or the ground truth's (a line of
+#: the fixtures lies 3.5 crop px outside its box; a small box makes each image pixel 6 crop px):
+#: CL-IoU scores what is outside anyway. What this catches is another frame: image pixels or
+#: another crop size put points thousands of pixels out.
+CROP_SLACK_PX = float(CROP)
 
 # Anchored at a path separator: "1000001/mask_visib/..." is no scene 000001.
 _MASK_NAME = re.compile(r"(?:^|/)(?P<scene>\d{6})/mask_visib/(?P<im>\d{6})_(?P<gt>\d{6})\.png$")
@@ -75,7 +77,7 @@ def uncrop(points_in_crop, box) -> np.ndarray:
     >>> uncrop([[5000.0, 0.0]], [10, 20, 64, 32])
     Traceback (most recent call last):
     ...
-    geolevel.errors.InputError: `points_in_crop` must lie in the 512x512 crop ([0, 512] +- 8 px), got 1 of 1 points outside, first [5000.0, 0.0]
+    geolevel.errors.InputError: `points_in_crop` must lie in the 512x512 crop ([0, 512] +- 512 px), got 1 of 1 points outside, first [5000.0, 0.0]
     """
     x, y, w, h = (float(v) for v in as_matrix("box", box, (4,)))
     if not (w > 0 and h > 0):

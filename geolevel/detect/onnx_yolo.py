@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import DTypeError, InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_options, as_scalar, as_sequence, choice
+from ..validate import as_image, as_int, as_items, as_options, as_scalar, choice
 from .base import Detection, DetectorOptions, as_boxes, as_class_names, clip_boxes, detections_from_arrays, nms
 
 #: Output layouts `decode_yolo` reads; "auto" picks one from the shape and the class count.
@@ -291,7 +291,7 @@ def yolo_layout(output_shape, num_classes: int, layout: str = "auto") -> str:
     C = as_int("num_classes", num_classes, minimum=1)
     choice("layout", layout, LAYOUTS)
     shape = tuple(as_int(f"output_shape[{i}]", d, minimum=0)
-                  for i, d in enumerate(as_sequence("output_shape", output_shape, "ints")))
+                  for i, d in enumerate(as_items("output_shape", output_shape, "ints", array_ndim=(1,))))
     fits = _fits(shape, C)
     if layout != "auto":
         if not fits[layout]:

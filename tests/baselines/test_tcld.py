@@ -93,3 +93,10 @@ def test_uncrop_refuses_bad_points():
         uncrop([[5000.0, 2.0]], [0, 0, 10, 10])
     assert uncrop([1.0, 2.0, 3.0, 4.0], [0, 0, 512, 256]).tolist() == [[1.0, 2.0], [3.0, 4.0]]
     assert uncrop(np.zeros((0, 2)), [0, 0, 10, 10]).shape == (0, 2)
+
+
+def test_a_line_a_little_past_a_small_box_is_read(ds, tmp_path):
+    # A line just outside its box lies crop pixels outside the crop (6 crop px per image px of a
+    # 78 px box): it is scored, not refused; only another frame (thousands of px out) is.
+    curve = [[-40.0, 10.0], [CROP + 40.0, 20.0]] + CURVE[2:]
+    assert _read(ds, tmp_path, {KEY: [curve]})[("000001", 0, 0)] is not None
