@@ -48,18 +48,24 @@ def test_score_lines_checks_its_lines():
         score_lines(ds, "val", {key: "abcdefg"})
 
 
-def test_instances_without_liquid_truth_are_counted_and_reported(tmp_path):
+def _scene_without_one_liquid_entry(tmp_path):
+    """A copy of fixture scene 000003 whose first image has no entry in scene_gt_liquid.json: (root, that im_id)."""
     root = tmp_path / "ds"
     shutil.copytree(DATA / "models", root / "models")
     shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
     liquid = root / "val" / "000003" / "scene_gt_liquid.json"
     data = json.loads(liquid.read_text())
     first = sorted(data, key=int)[0]
-    del data[first]                                        # one image's liquid entry missing
+    del data[first]
     liquid.write_text(json.dumps(data))
+    return root, int(first)
+
+
+def test_instances_without_liquid_truth_are_counted_and_reported(tmp_path):
+    root, first = _scene_without_one_liquid_entry(tmp_path)
     run = evaluate(Dataset(root), "val", limit=2)
     sk = run.metrics["skipped_no_truth"]
-    assert sk["n"] >= 1 and sk["first"][0][:2] == ["000003", int(first)]
+    assert sk["n"] >= 1 and sk["first"][0][:2] == ["000003", first]
     text = markdown_report({"instances": run.instances, "metrics": run.metrics, "split": "val"}, "ds", "val")
     assert f"{sk['n']} instances have no liquid ground truth" in text
     with pytest.raises(InputError, match="`results` are of split 'val', the report was asked for split 'test'"):
@@ -104,15 +110,6 @@ def test_an_empty_line_is_no_prediction_and_missing_counts_only_those():
 
 
 def test_a_line_for_an_instance_without_liquid_truth_is_skipped_not_foreign(tmp_path):
-    root = tmp_path / "ds"
-    shutil.copytree(DATA / "models", root / "models")
-    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
-    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
-    data = json.loads(liquid.read_text())
-    first = sorted(data, key=int)[0]
-    del data[first]
-    liquid.write_text(json.dumps(data))
-    ds = Dataset(root)
-    frame = next(ds.frames("val", load_images=False))
-    run = score_lines(ds, "val", {("000003", frame.im_id, 0): []})   # it said "not in the dataset"
+    root, first = _scene_without_one_liquid_entry(tmp_path)
+    run = score_lines(Dataset(root), "val", {("000003", first, 0): []})   # it said "not in the dataset"
     assert run.metrics["skipped_no_truth"]["n"] >= 1
