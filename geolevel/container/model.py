@@ -313,6 +313,25 @@ class Container:
         """Rays (container frame) against the outer surface."""
         return self.outer.intersect(origins_in_container, directions_in_container)
 
+    def holds_camera(self, camera_from_container) -> bool:
+        """Whether the camera of a rigid ``camera_from_container`` sits inside the outer solid.
+
+        No real view does: such a pose is almost always metres taken for mm, or the reverse.
+
+        Examples
+        --------
+        >>> from geolevel.container import cylinder
+        >>> c = cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002)
+        >>> inside, ahead = np.eye(4), np.eye(4)
+        >>> inside[2, 3], ahead[2, 3] = -0.05, 0.5   # the camera 5 cm up the axis; half a metre below the base
+        >>> c.holds_camera(inside), c.holds_camera(ahead)
+        (True, False)
+        """
+        T = np.asarray(camera_from_container, dtype=np.float64)
+        centre = -T[:3, :3].T @ T[:3, 3]   # the camera's centre in the container frame
+        hits = self.intersect_outer(centre[None, :], np.array([[0.0, 0.0, 1.0]]))
+        return bool(hits.hit[0] and hits.t_near[0] <= 0 <= hits.t_far[0])
+
     def volume_table(self, heights, up=UPRIGHT) -> np.ndarray:
         """Volumes (m^3) at each of ``heights`` (m): the height-to-volume table.
 

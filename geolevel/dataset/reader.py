@@ -25,7 +25,7 @@ from ..container import Container, from_spec
 from ..conventions import ML_PER_M3, MM_PER_M, pose_from_bop
 from ..errors import DatasetError, GeolevelError, MissingFileError
 from ..tolerances import DEPTH_SCALE_M_MAX
-from ..transforms import as_rigid, invert
+from ..transforms import as_rigid
 from .dtld import contact_line_from_label, parse_label
 from .files import read_depth_raw, read_json, read_rgb
 from .records import Frame, Instance, LiquidTruth
@@ -235,9 +235,7 @@ class Dataset:
 
 def _check_camera_outside(container, camera_from_container, src):
     """An error naming ``src`` when the pose puts the camera inside the container: ``cam_t_m2c`` in metres, not mm."""
-    centre = invert(camera_from_container)[:3, 3]
-    hits = container.intersect_outer(centre[None, :], np.array([[0.0, 0.0, 1.0]]))
-    if hits.hit[0] and hits.t_near[0] <= 0 <= hits.t_far[0]:
+    if container.holds_camera(camera_from_container):
         raise DatasetError(f"{src}: `cam_R_m2c/cam_t_m2c` puts the camera inside the container (its origin "
                            f"{np.linalg.norm(camera_from_container[:3, 3]) * MM_PER_M:.3g} mm away): `cam_t_m2c` is in mm, not metres")
 

@@ -70,9 +70,7 @@ def _check_geometry(camera, container, camera_from_container, up_in_camera):
     as_instance("container", container, Container, "geolevel Container")
     T = as_rigid("camera_from_container", camera_from_container)
     up = T[:3, 2].copy() if up_in_camera is None else as_direction("up_in_camera", up_in_camera)
-    C = invert(T)[:3, 3]
-    hits = container.intersect_outer(C[None, :], np.array([[0.0, 0.0, 1.0]]))
-    if hits.hit[0] and hits.t_near[0] <= 0 <= hits.t_far[0]:
+    if container.holds_camera(T):
         raise InputError(f"`camera_from_container` puts the camera inside the container ({np.linalg.norm(T[:3, 3]):.3g} m away; "
                          "translations are metres in the library, mm only in files)")
     return T, up
