@@ -4,6 +4,11 @@ Per-instance results follow the ``geolevel eval --json`` schema of the dataset f
 that is not "ok" counts as a miss in every metric (in MAPE as a predicted level of 0, an error
 of 100 %), unless the "dtld" mode of the contact-line metric is asked for separately; another
 system's line that gives no level (`score_lines`, "no_level") is still scored as a line.
+
+A filled container whose contact line the ground truth marks as not visible anywhere (the
+dataset format's ``visible``: hidden by other objects or outside the image) has no line to read:
+it is not scored, by any system, and is counted in ``metrics["not_visible"]`` with how many
+results gave a level for it anyway (`scored_records`).
 """
 
 from __future__ import annotations
@@ -206,8 +211,46 @@ def _record(frame, inst, est, dt):
     }
 
 
+def scored_records(records) -> list:
+    """The records the metrics score: all but filled containers whose interface is marked not visible.
+
+    Hidden means the ground truth has a contact line (``has_line``) and says that no point of it
+    shows in the image (``visible`` False). A ``visible`` that is unknown (None: datasets that
+    do not say) or False for want of a line (a renderer that draws none for a container filled
+    to the brim) is scored: the level may well be seen.
+
+    Examples
+    --------
+    >>> rows = [{"gt": {"liquid_h_mm": 20.0, "visible": False, "has_line": True}},
+    ...         {"gt": {"liquid_h_mm": 20.0, "visible": None, "has_line": True}},
+    ...         {"gt": {"liquid_h_mm": 20.0, "visible": False, "has_line": False}}]
+    >>> len(scored_records(rows))
+    2
+    """
+    return [r for r in records if not _hidden(r)]
+
+
+def _hidden(record) -> bool:
+    g = record["gt"]
+    return g["liquid_h_mm"] > 0 and g.get("visible") is False and bool(g.get("has_line"))
+
+
+def _not_visible(records) -> dict:
+    """The filled instances not scored because their interface is hidden: count, levels given anyway, first keys."""
+    hidden = [r for r in records if _hidden(r)]
+    return {"n": len(hidden), "estimated": sum(r["status"] == "ok" for r in hidden),
+            "first": [[r["scene"], r["im_id"], r["gt_idx"]] for r in hidden[:5]]}
+
+
 def summarize(records) -> dict:
-    """Metrics of a list of per-instance records (see `evaluate`)."""
+    """Metrics of a list of per-instance records (see `evaluate`); hidden interfaces are counted, not scored."""
+    hidden = _not_visible(records)
+    statuses = {}
+    for r in records:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    ms = [r["ms_per_container"] for r in records]
+    n_all = len(records)
+    records = scored_records(records)
     lines = [r for r in records if r["gt"]["has_line"]]
     # A line scored (an estimate, or another system's line even without a level) has its CL-IoU; None is a miss.
     ious = [r["cl_iou"] for r in lines]
@@ -224,12 +267,8 @@ def summarize(records) -> dict:
     vol_pct = abs_error_stats([100 * a / b for a, b in vol], [100.0 for _ in vol])
     confident = [r for r in ok if r["confidence"] >= 0.5]
     worst_conf = max((abs(r["liquid_h_mm"] - r["gt"]["liquid_h_mm"]) for r in confident), default=float("nan"))
-    statuses = {}
-    for r in records:
-        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-    ms = [r["ms_per_container"] for r in records]
     return {
-        "instances": len(records), "filled": len(filled), "estimated": len(ok), "statuses": statuses,
+        "instances": n_all, "filled": len(filled), "estimated": len(ok), "statuses": statuses, "not_visible": hidden,
         "height_abs_err_mm": err.__dict__, "mape": mape_strict, "mape_answered": mape_ok,
         "volume_abs_err_ml": vol_err.__dict__, "volume_abs_err_pct": vol_pct.__dict__,
         "confident_n": len(confident), "confident_max_err_mm": worst_conf,

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .evaluation import scored_records
+
 
 def _num(value, fmt: str = ".2f") -> str:
     """``value`` formatted, or "n/a" where there is none (a median over no estimate is NaN)."""
@@ -25,9 +27,19 @@ def _skipped_lines(skipped) -> list:
             f"scored; the first: {first}.", ""]
 
 
+def _not_visible_lines(hidden) -> list:
+    """The report's line on filled instances whose interface is hidden (counted, not scored), if any."""
+    if not hidden or not hidden.get("n"):
+        return []
+    first = ", ".join("/".join(str(v) for v in k) for k in hidden.get("first", []))
+    return [f"{hidden['n']} filled instances show no part of their liquid interface (ground truth `visible` false: hidden "
+            f"or outside the image) and are not scored; {hidden['estimated']} of them were given a level anyway. The first: "
+            f"{first}.", ""]
+
+
 def _breakdown(records, key, bins=None):
     groups = {}
-    for r in records:
+    for r in scored_records(records):
         if r["gt"]["liquid_h_mm"] <= 0:
             continue
         v = r["gt"].get(key)
@@ -61,7 +73,7 @@ def markdown_report(results: dict, dataset: str, split: str, plots: dict | None 
         lines += [
             f"{m['instances']} instances ({m['filled']} with liquid), {m['estimated']} estimated; statuses {m['statuses']}.",
             "A result that is not ok counts as a miss in every metric.", "",
-            *_skipped_lines(m.get("skipped_no_truth")),
+            *_skipped_lines(m.get("skipped_no_truth")), *_not_visible_lines(m.get("not_visible")),
             "## Contact line (DTLD CL-IoU, strict mode)", "",
             "| mean CL-IoU | P@0.5 | R@0.5 | F1@0.5 | F1@0.75 | mF1 |", "|---|---|---|---|---|---|",
             "| " + " | ".join(_num(cl[k], ".3f") for k in ("mean_iou", "p50", "r50", "f1_50", "f1_75", "mf1")) + " |", "",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .evaluation import scored_records
 from .validate import as_int
 
 _BG, _AXIS, _GRID, _OK, _MISS = (255, 255, 255), (40, 40, 40), (225, 225, 225), (30, 90, 200), (220, 40, 40)
@@ -92,7 +93,7 @@ def _decades(values):
 
 def error_plots(records) -> dict:
     """``{"error_vs_elevation": image, "error_vs_fill": image}`` from evaluation records."""
-    filled = [r for r in records if r["gt"]["liquid_h_mm"] > 0]
+    filled = [r for r in scored_records(records) if r["gt"]["liquid_h_mm"] > 0]
     out = {}
     for name, key, label in (("error_vs_elevation", "elevation_deg", "camera elevation above the surface (deg)"),
                              ("error_vs_fill", "fill_fraction", "fill fraction")):

@@ -113,3 +113,24 @@ def test_a_line_for_an_instance_without_liquid_truth_is_skipped_not_foreign(tmp_
     root, first = _scene_without_one_liquid_entry(tmp_path)
     run = score_lines(Dataset(root), "val", {("000003", first, 0): []})   # it said "not in the dataset"
     assert run.metrics["skipped_no_truth"]["n"] >= 1
+
+
+def test_a_hidden_interface_is_counted_not_scored(tmp_path):
+    # Regression: a container fully behind another was a 100 % MAPE miss and a CL miss for every system.
+    root = tmp_path / "ds"
+    shutil.copytree(DATA / "models", root / "models")
+    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
+    before = evaluate(Dataset(root), "val", limit=1).metrics
+    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
+    data = json.loads(liquid.read_text())
+    first = sorted(data, key=int)[0]
+    data[first][0]["visible"] = False
+    liquid.write_text(json.dumps(data))
+    run = evaluate(Dataset(root), "val", limit=1)
+    m = run.metrics
+    assert before["not_visible"]["n"] == 0
+    assert m["not_visible"]["n"] == 1 and m["not_visible"]["first"] == [["000003", int(first), 0]]
+    assert m["filled"] == before["filled"] - 1 and m["cl"]["n"] == before["cl"]["n"] - 1
+    assert m["instances"] == before["instances"] and sum(m["statuses"].values()) == m["instances"]
+    text = markdown_report({"instances": run.instances, "metrics": m, "split": "val"}, "ds", "val")
+    assert "1 filled instances show no part of their liquid interface" in text
