@@ -222,7 +222,9 @@ class Container:
     def contact_curve(self, height, up=UPRIGHT, n: int = 256) -> ContactCurve:
         """The liquid surface's boundary in the cavity at ``height``: a closed loop of ``n`` points.
 
-        Empty at height 0 (no surface) and wherever the plane misses the cavity.
+        Empty at height 0 (no surface) and wherever the plane misses the cavity. At the brim of
+        an upright container the plane is the opening's own: the loop is the rim's inner edge
+        (the limit from below, cut `HEIGHT_XTOL_M` under it).
 
         Examples
         --------
@@ -239,6 +241,9 @@ class Container:
         n = as_int("n", n, minimum=3)  # a closed loop
         offset = self._inner_bottom(u) + h
         sec: Section = self.cavity.section(u, offset, n) if h > 0 else Section()
+        if h > 0 and len(sec.points) == 0 and h >= self._max_height(u) - HEIGHT_XTOL_M:
+            # The plane of an upright brim holds the opening itself: no crossing with the wall.
+            sec = self.cavity.section(u, offset - HEIGHT_XTOL_M, n)
         return ContactCurve(sec.points, sec.parts, h, u, offset)
 
     @property

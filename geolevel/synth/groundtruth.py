@@ -34,7 +34,7 @@ import numpy as np
 from ..camera import Camera
 from ..container import Container
 from ..projection import front_half, through_wall
-from ..tolerances import NORM_EPS
+from ..tolerances import HEIGHT_XTOL_M, NORM_EPS
 from ..transforms import as_rigid, invert
 
 #: Pixel step of the finite-difference Jacobian, and the Gauss-Newton stop (px).
@@ -242,7 +242,9 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     liquid), in front-half order; ``pinhole`` is the whole front half projected without refraction.
     A point seen through another wall and then the air inside (a closed container looked into
     through its top wall) is not solved either, and is left out: its ray would meet the inner
-    surface of the wall it enters by first.
+    surface of the wall it enters by first. A curve at the brim of an open container (its
+    meniscus pinned at the rim) lies on the rim's inner edge, which a camera above the brim sees
+    directly over the rim: ``seen`` is then the pinhole projection.
 
     Examples
     --------
@@ -265,6 +267,10 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     fh = front_half(xy[ok], P[ok], up_c, curve.parts[ok])
     if len(fh.xy) == 0:
         return np.zeros((0, 2)), np.zeros((0, 2))
+    u = curve.up_in_container
+    at_brim = not container.spec.get("closed", False) and curve.height >= container.max_height(u) - HEIGHT_XTOL_M
+    if at_brim and float(invert(T)[:3, 3] @ u) > curve.offset:
+        return fh.xy.copy(), fh.xy
     X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
     seen = seen_through_wall(camera, T, container, X, wall_ior=wall_ior)
     return seen[np.all(np.isfinite(seen), axis=1)], fh.xy

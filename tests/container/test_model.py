@@ -291,6 +291,18 @@ def test_upright_cylinder_contact_curve_is_the_inner_circle(tube):
         assert cc.on_wall.all()
 
 
+def test_contact_curve_at_an_upright_brim_is_the_rim(tube, cup, open_box):
+    # Regression: at the brim the plane is the opening's own, and the loop came back empty; a
+    # brimful container then had no contact line in the rendered ground truth.
+    for c in (tube, cup, open_box):
+        hmax = c.max_height()
+        cc = c.contact_curve(hmax, n=64)
+        assert not cc.empty and cc.on_wall.all() and cc.height == hmax
+        np.testing.assert_allclose(cc.points_in_container[:, 2], c.inner_bottom(Z) + hmax, atol=2e-9)
+        below = c.contact_curve(hmax - 1e-6, n=64).points_in_container
+        assert np.abs(cc.points_in_container - below).max() < 1e-5
+
+
 @HYPO
 @given(angle=st.floats(0.0, np.pi), azimuth=st.floats(0.0, 2 * np.pi), frac=st.floats(0.02, 0.98))
 def test_contact_curve_any_up_round(angle, azimuth, frac):

@@ -130,6 +130,19 @@ def test_seen_contact_line_keeps_the_points_on_the_bottom_wall():
     assert d.max() < 5.0
 
 
+
+def test_seen_contact_line_at_the_brim_is_the_rim_seen_directly():
+    # Regression: a brimful beaker (its meniscus pinned at the rim) had no ground-truth line.
+    T = pose_at_elevation(BEAKER, 20.0)
+    hmax = BEAKER.max_height()
+    seen, pinhole = seen_contact_line(CAM, T, BEAKER, BEAKER.contact_curve(hmax, n=128), wall_ior=GLASS)
+    assert len(seen) == len(pinhole) > 50
+    np.testing.assert_allclose(seen, pinhole)
+    # It continues the line seen through the wall just below the brim.
+    near, _ = seen_contact_line(CAM, T, BEAKER, BEAKER.contact_curve(hmax - 2e-4, n=128), wall_ior=GLASS)
+    d = np.min(np.linalg.norm(seen[:, None, :] - near[None, :, :], axis=2), axis=1)
+    assert np.median(d) < 1.5
+
 # ---- DTLD labels ---------------------------------------------------------------------------------
 
 
