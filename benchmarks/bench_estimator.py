@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 
 from geolevel.dataset import Dataset  # noqa: E402
 from geolevel.estimate import EstimatorOptions  # noqa: E402
-from geolevel.evaluation import evaluate  # noqa: E402
+from geolevel.evaluation import evaluate, scored_records  # noqa: E402
 
 cv2.setNumThreads(1)
 
@@ -53,7 +53,7 @@ def import_time_s() -> float:
 def breakdown(metrics_rows, key):
     """Median |height error| (mm) and count per value of a ground-truth field."""
     groups = {}
-    for r in metrics_rows:
+    for r in scored_records(metrics_rows):
         if r["status"] != "ok" or r["gt"]["liquid_h_mm"] <= 0:
             continue
         groups.setdefault(str(r["gt"].get(key)), []).append(abs(r["liquid_h_mm"] - r["gt"]["liquid_h_mm"]))
@@ -119,8 +119,8 @@ def main(argv=None) -> int:
         "import_geolevel_s": import_time_s(), "wall_s": wall,
     }
     e = m["height_abs_err_mm"]
-    print(f"{args.dataset} [{args.split}]: {m['instances']} instances, {m['filled']} filled, {m['estimated']} estimated, "
-          f"statuses {m['statuses']}")
+    print(f"{args.dataset} [{args.split}]: {m['instances']} instances, {m['filled']} filled and scored, {m['estimated']} estimated, "
+          f"{m['not_visible']['n']} filled with a hidden interface (not scored), statuses {m['statuses']}")
     print(f"height |error| mm: median {e['median']:.2f}  p95 {e['p95']:.2f}  max {e['max']:.2f}  (n={e['n']})")
     print(f"MAPE {m['mape']:.3f} (misses count 100 %), {m['mape_answered']:.3f} over answered")
     print(f"contact line: F1@0.5 {m['cl']['f1_50']:.3f}  F1@0.75 {m['cl']['f1_75']:.3f}  mF1 {m['cl']['mf1']:.3f}  "

@@ -46,7 +46,8 @@ def main(argv=None) -> int:
     rows.append(("ground-truth line, DTLD level method", score_lines(ds, args.split, gt, meniscus_top=True).metrics))
     if args.tcld:
         rows.append(("TCLD predictions", score_lines(ds, args.split, read_predictions(args.tcld, ds, args.split)).metrics))
-    print(f"{args.dataset} [{args.split}], ground-truth poses; misses count in every metric")
+    print(f"{args.dataset} [{args.split}], ground-truth poses; misses count in every metric; "
+          f"{rows[0][1]['not_visible']['n']} filled instances whose interface is hidden are not scored")
     print("| system | estimated | median abs err mm | p95 mm | MAPE | mean CL-IoU | F1@0.5 | F1@0.75 | mF1 |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, m in rows:

@@ -118,7 +118,8 @@ def main(argv=None) -> int:
     if unseen_keys and len(unseen_keys) < len(conditions):
         rows += [("geolevel, unseen lighting or background", summarize(subset(geo)), None),
                  ("learned, unseen lighting or background", summarize(subset(learned)), None)]
-    print(f"{args.dataset} [{args.split}], ground-truth poses, one core; misses count in every metric")
+    print(f"{args.dataset} [{args.split}], ground-truth poses, one core; misses count in every metric; "
+          f"{geo.metrics['not_visible']['n']} filled instances whose interface is hidden are not scored")
     print(f"baseline trained on lightings {sorted(seen['lightings'])}, backgrounds {sorted(seen['backgrounds'])}; "
           f"{len(unseen_keys)}/{len(conditions)} instances here have a lighting or background it did not see")
     print("| system | estimated | median abs err mm | MAPE | mean CL-IoU | F1@0.5 | mF1 | CPU ms/container | wall ms/container |")

@@ -67,7 +67,8 @@ def parse_set(spec: str) -> tuple[str, str]:
 def _figures(m) -> str:
     e = m["height_abs_err_mm"]
     return (f"{m['estimated']:4d}/{m['filled']:<4d} median {e['median']:5.2f} p95 {e['p95']:6.1f} MAPE {m['mape']:.3f} "
-            f"F1@.5 {m['cl']['f1_50']:.3f} mF1 {m['cl']['mf1']:.3f} conf>=.5 {m['confident_n']:3d} worst {m['confident_max_err_mm']:5.1f}")
+            f"F1@.5 {m['cl']['f1_50']:.3f} mF1 {m['cl']['mf1']:.3f} conf>=.5 {m['confident_n']:3d} worst {m['confident_max_err_mm']:5.1f} "
+            f"hidden {m['not_visible']['n']}")
 
 
 def _err(r):

@@ -238,19 +238,29 @@ def _hidden(record) -> bool:
 def _not_visible(records) -> dict:
     """The filled instances not scored because their interface is hidden: count, levels given anyway, first keys."""
     hidden = [r for r in records if _hidden(r)]
-    return {"n": len(hidden), "estimated": sum(r["status"] == "ok" for r in hidden),
+    return {"n": len(hidden), "estimated": sum(r["status"] == "ok" for r in hidden), "statuses": _statuses(hidden),
             "first": [[r["scene"], r["im_id"], r["gt_idx"]] for r in hidden[:5]]}
 
 
-def summarize(records) -> dict:
-    """Metrics of a list of per-instance records (see `evaluate`); hidden interfaces are counted, not scored."""
-    hidden = _not_visible(records)
-    statuses = {}
+def _statuses(records) -> dict:
+    out = {}
     for r in records:
-        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        out[r["status"]] = out.get(r["status"], 0) + 1
+    return out
+
+
+def summarize(records) -> dict:
+    """Metrics of a list of per-instance records (see `evaluate`).
+
+    Hidden interfaces (`scored_records`) are counted in ``not_visible`` with their statuses and
+    left out of every other figure but ``instances`` (all records), the pose summary and the
+    latency; ``statuses`` are those of the scored records.
+    """
+    hidden = _not_visible(records)
     ms = [r["ms_per_container"] for r in records]
-    n_all = len(records)
+    n_all, poses = len(records), _pose_summary(records)   # a pose is scored whether or not its line shows
     records = scored_records(records)
+    statuses = _statuses(records)
     lines = [r for r in records if r["gt"]["has_line"]]
     # A line scored (an estimate, or another system's line even without a level) has its CL-IoU; None is a miss.
     ious = [r["cl_iou"] for r in lines]
@@ -276,7 +286,7 @@ def summarize(records) -> dict:
                "f1_50": strict.f1[0.5], "f1_75": strict.f1[0.75], "mf1": strict.mf1, "n": strict.n_instances},
         "cl_dtld_mode": {"mean_iou": dtld.mean_iou, "f1_50": dtld.f1[0.5], "mf1": dtld.mf1, "n": dtld.n_instances},
         "median_ms_per_container": float(np.median(ms)) if ms else float("nan"),
-        **_pose_summary(records),
+        **poses,
     }
 
 
@@ -304,7 +314,8 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
     ----------
     lines : dict of (scene, im_id, gt_idx) to (N, 2) array or None
         Its lines in image pixels; None, ``[]``, fewer than 4 points or a missing key is an
-        instance without a prediction, counted as a miss and reported in ``metrics["missing"]``.
+        instance without a prediction, counted as a miss and reported in ``metrics["missing"]`` (hidden
+        interfaces, which are not scored, are not counted there).
         A line that gives no level (status ``"no_level"``) is a prediction: its CL-IoU counts,
         its level is a miss. Keys of instances without liquid truth are counted as skipped.
     meniscus_top : bool
@@ -350,10 +361,10 @@ def score_lines(dataset, split: str, lines: dict, *, meniscus_top: bool = False)
                     why = f"no level from the line: {err}"
                 if h is None and not why:
                     why = "no level from the line: fewer than 4 of its rays meet the container's inner wall"
-            if line is None or len(line) < 4:
-                missing += 1
             est = _LineEstimate(line, h, inst.container.volume(h, inst.up_in_container) if h is not None else None, why)
             run.instances.append(_record(frame, inst, est, 0.0))
+            if (line is None or len(line) < 4) and not _hidden(run.instances[-1]):
+                missing += 1
     extra = sorted(set(lines) - known)
     if extra:
         from .errors import DatasetError

@@ -27,6 +27,11 @@ def _skipped_lines(skipped) -> list:
             f"scored; the first: {first}.", ""]
 
 
+def _hidden_count(m) -> str:
+    n = (m.get("not_visible") or {}).get("n", 0)
+    return f", {n} more with a hidden interface" if n else ""
+
+
 def _not_visible_lines(hidden) -> list:
     """The report's line on filled instances whose interface is hidden (counted, not scored), if any."""
     if not hidden or not hidden.get("n"):
@@ -71,7 +76,8 @@ def markdown_report(results: dict, dataset: str, split: str, plots: dict | None 
     if m:
         cl, e = m["cl"], m["height_abs_err_mm"]
         lines += [
-            f"{m['instances']} instances ({m['filled']} with liquid), {m['estimated']} estimated; statuses {m['statuses']}.",
+            f"{m['instances']} instances ({m['filled']} with liquid scored{_hidden_count(m)}), {m['estimated']} estimated; "
+            f"statuses {m['statuses']}.",
             "A result that is not ok counts as a miss in every metric.", "",
             *_skipped_lines(m.get("skipped_no_truth")), *_not_visible_lines(m.get("not_visible")),
             "## Contact line (DTLD CL-IoU, strict mode)", "",

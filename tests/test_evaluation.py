@@ -115,22 +115,44 @@ def test_a_line_for_an_instance_without_liquid_truth_is_skipped_not_foreign(tmp_
     assert run.metrics["skipped_no_truth"]["n"] >= 1
 
 
-def test_a_hidden_interface_is_counted_not_scored(tmp_path):
-    # Regression: a container fully behind another was a 100 % MAPE miss and a CL miss for every system.
+def _scene_with_first_line_hidden(tmp_path):
+    """A copy of fixture scene 000003 whose first image's first instance is marked hidden: (root, that im_id)."""
     root = tmp_path / "ds"
     shutil.copytree(DATA / "models", root / "models")
     shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
-    before = evaluate(Dataset(root), "val", limit=1).metrics
     liquid = root / "val" / "000003" / "scene_gt_liquid.json"
     data = json.loads(liquid.read_text())
     first = sorted(data, key=int)[0]
     data[first][0]["visible"] = False
     liquid.write_text(json.dumps(data))
+    return root, int(first)
+
+
+def test_a_hidden_interface_is_counted_not_scored(tmp_path):
+    # Regression: a container fully behind another was a 100 % MAPE miss and a CL miss for every system.
+    root, first = _scene_with_first_line_hidden(tmp_path)
+    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
+    data = json.loads(liquid.read_text())
+    data[str(first)][0]["visible"] = True
+    shown = tmp_path / "shown"
+    shutil.copytree(root, shown)
+    (shown / "val" / "000003" / "scene_gt_liquid.json").write_text(json.dumps(data))
+    before = evaluate(Dataset(shown), "val", limit=1).metrics
     run = evaluate(Dataset(root), "val", limit=1)
     m = run.metrics
     assert before["not_visible"]["n"] == 0
-    assert m["not_visible"]["n"] == 1 and m["not_visible"]["first"] == [["000003", int(first), 0]]
+    assert m["not_visible"]["n"] == 1 and m["not_visible"]["first"] == [["000003", first, 0]]
     assert m["filled"] == before["filled"] - 1 and m["cl"]["n"] == before["cl"]["n"] - 1
-    assert m["instances"] == before["instances"] and sum(m["statuses"].values()) == m["instances"]
+    assert m["instances"] == before["instances"] and sum(m["statuses"].values()) == m["instances"] - 1
     text = markdown_report({"instances": run.instances, "metrics": m, "split": "val"}, "ds", "val")
     assert "1 filled instances show no part of their liquid interface" in text
+    assert f"({m['filled']} with liquid scored, 1 more with a hidden interface)" in text
+
+
+def test_a_hidden_interface_still_counts_for_the_pose_and_not_as_missing(tmp_path):
+    root, first = _scene_with_first_line_hidden(tmp_path)
+    m = evaluate(Dataset(root), "val", limit=1, pose="estimated").metrics
+    assert m["not_visible"]["n"] == 1 and m["pose"]["n"] == m["instances"]   # its pose is scored all the same
+    run = score_lines(Dataset(root), "val", {})   # no line for any instance
+    assert run.metrics["missing"] == len(run.instances) - 1 == sum(run.metrics["statuses"].values())
+    assert run.metrics["not_visible"]["statuses"] == {"no_prediction": 1}

@@ -88,7 +88,8 @@ def test_scoring_ground_truth_lines_is_near_perfect(ds):
 
 def test_scoring_counts_missing_and_rejects_unknown(ds):
     m = score_lines(ds, "val", {}).metrics
-    assert m["missing"] == m["instances"] and m["cl"]["f1_50"] == 0.0
+    # Every scored instance is missing; the fixtures' two hidden interfaces are not scored.
+    assert m["missing"] == m["instances"] - m["not_visible"]["n"] and m["cl"]["f1_50"] == 0.0
     with pytest.raises(DatasetError, match="not in"):
         score_lines(ds, "val", {("999999", 0, 0): np.zeros((5, 2))})
 
