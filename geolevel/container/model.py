@@ -247,6 +247,21 @@ class Container:
         return ContactCurve(sec.points, sec.parts, h, u, offset)
 
     @property
+    def is_open(self) -> bool:
+        """The cavity has an opening (a beaker, a tube without its cap); False for a sealed flask or mesh.
+
+        Examples
+        --------
+        >>> from geolevel.container import box, cylinder
+        >>> cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002).is_open
+        True
+        >>> box("f", width=0.06, depth=0.03, height=0.09, wall=0.002, bottom=0.002, closed=True).is_open
+        False
+        """
+        c = self.cavity
+        return isinstance(c, FrustumSolid) or bool(np.any(c.labels == TOP))
+
+    @property
     def wall_thickness(self) -> float | None:
         """Side-wall thickness (m): a parametric container's, or a mesh container's whose entry gives it (a cavity derived from the wall); None for other meshes."""
         w = self.spec.get("wall")

@@ -34,7 +34,7 @@ import numpy as np
 from ..camera import Camera
 from ..container import Container
 from ..projection import front_half, through_wall
-from ..tolerances import HEIGHT_XTOL_M, NORM_EPS
+from ..tolerances import NORM_EPS
 from ..transforms import as_rigid, invert
 
 #: Pixel step of the finite-difference Jacobian, and the Gauss-Newton stop (px).
@@ -232,6 +232,14 @@ def liquid_surface_mask(camera: Camera, camera_from_container, container: Contai
     return mask
 
 
+#: A contact point this close (m) to the top of an open cavity lies on the rim's inner edge.
+_ON_RIM_M = 1e-6
+#: How far (m) below the rim a brimful line seen from below is solved through the wall: at the
+#: edge itself the refracted ray grazes the rim's top face; 0.2 mm is under half a pixel at
+#: bench distances (0.3-0.6 m, f ~ 700-1100 px).
+BRIM_SOLVE_BELOW_M = 2e-4
+
+
 def seen_contact_line(camera: Camera, camera_from_container, container: Container, curve, *, wall_ior: float):
     """The front half of a contact curve as seen through the wall: ``(seen, pinhole)`` ``(M, 2)`` pixels.
 
@@ -242,9 +250,11 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     liquid), in front-half order; ``pinhole`` is the whole front half projected without refraction.
     A point seen through another wall and then the air inside (a closed container looked into
     through its top wall) is not solved either, and is left out: its ray would meet the inner
-    surface of the wall it enters by first. A curve at the brim of an open container (its
-    meniscus pinned at the rim) lies on the rim's inner edge, which a camera above the brim sees
-    directly over the rim: ``seen`` is then the pinhole projection.
+    surface of the wall it enters by first. Where the curve reaches the opening of an open
+    container (filled to the brim, the meniscus pinned at the rim) it lies on the rim's inner
+    edge: a camera above the liquid sees those points directly over the rim (their pinhole
+    projection); a camera below sees the edge through the glass, solved `BRIM_SOLVE_BELOW_M`
+    under it, where the refracted ray does not graze the rim's top face.
 
     Examples
     --------
@@ -267,10 +277,16 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     fh = front_half(xy[ok], P[ok], up_c, curve.parts[ok])
     if len(fh.xy) == 0:
         return np.zeros((0, 2)), np.zeros((0, 2))
-    u = curve.up_in_container
-    at_brim = not container.spec.get("closed", False) and curve.height >= container.max_height(u) - HEIGHT_XTOL_M
-    if at_brim and float(invert(T)[:3, 3] @ u) > curve.offset:
-        return fh.xy.copy(), fh.xy
     X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
     seen = seen_through_wall(camera, T, container, X, wall_ior=wall_ior)
+    if container.is_open:
+        u = curve.up_in_container
+        top = container.inner_bottom() + container.max_height()   # the opening's height along the axis
+        on_rim = X[:, 2] >= top - _ON_RIM_M
+        if float(invert(T)[:3, 3] @ u) > curve.offset:
+            fix = on_rim & ~np.all(np.isfinite(seen), axis=1)
+            seen[fix] = fh.xy[fix]
+        elif on_rim.all() and curve.height > BRIM_SOLVE_BELOW_M:
+            below = container.contact_curve(curve.height - BRIM_SOLVE_BELOW_M, u, n=len(curve.points_in_container))
+            return seen_contact_line(camera, T, container, below, wall_ior=wall_ior)[0], fh.xy
     return seen[np.all(np.isfinite(seen), axis=1)], fh.xy

@@ -373,6 +373,14 @@ def test_contact_curve_bad_n(tube):
         tube.contact_curve(0.01, n=10.0)
 
 
+def test_is_open_sees_a_sealed_mesh():
+    so = trimesh.creation.icosphere(2, radius=0.05)
+    sealed = from_mesh("ball", so.vertices + [0, 0, 0.05], so.faces, so.vertices * 0.9 + [0, 0, 0.05], so.faces)
+    assert not sealed.is_open
+    assert cylinder("c", outer_radius=0.02, height=0.1, wall=0.001, bottom=0.002).is_open
+    assert not box("f", width=0.06, depth=0.03, height=0.09, wall=0.002, bottom=0.002, closed=True).is_open
+
+
 def test_contact_curve_of_a_mesh_container():
     ro, ri = 0.05, 0.045
     so, si = trimesh.creation.icosphere(3, radius=ro), trimesh.creation.icosphere(3, radius=ri)

@@ -143,6 +143,33 @@ def test_seen_contact_line_at_the_brim_is_the_rim_seen_directly():
     d = np.min(np.linalg.norm(seen[:, None, :] - near[None, :, :], axis=2), axis=1)
     assert np.median(d) < 1.5
 
+
+def test_a_tilted_brimful_line_below_the_rim_is_still_seen_through_the_wall():
+    # Review: a tilted container at its max height touches the rim at one point only; the rest of
+    # its line lies on the wall below the rim and must keep its refraction.
+    tilt = rotation_about([1, 0, 0], np.radians(15))[:3, :3]
+    u = tilt.T @ np.array([0.0, 0.0, 1.0])
+    world_from_container = np.eye(4)
+    world_from_container[:3, :3] = tilt
+    target = np.array([0.0, 0.0, 0.07])
+    T = invert(look_at(target + 0.35 * np.array([0.0, -np.cos(np.radians(20)), np.sin(np.radians(20))]), target)) @ world_from_container
+    curve = BEAKER.contact_curve(BEAKER.max_height(u), u, n=256)
+    seen, pinhole = seen_contact_line(CAM, T, BEAKER, curve, wall_ior=GLASS)
+    assert len(seen) > 0.8 * len(pinhole)
+    d = np.min(np.linalg.norm(seen[:, None, :] - pinhole[None, :, :], axis=2), axis=1)
+    assert np.median(d) > 0.3          # refracted, not the pinhole projection
+
+
+def test_a_brimful_line_seen_from_below_the_brim_is_whole():
+    # Review: a camera 1 mm below the brim plane got a fragment of the line (14 of 121 points).
+    hmax = BEAKER.max_height()
+    rim = BEAKER.inner_bottom() + hmax
+    T = invert(look_at([0.0, -0.35, rim - 1e-3], [0.0, 0.0, rim]))
+    seen, pinhole = seen_contact_line(CAM, T, BEAKER, BEAKER.contact_curve(hmax, n=256), wall_ior=GLASS)
+    assert len(seen) > 0.8 * len(pinhole)
+    span = np.ptp(seen[:, 0]) / np.ptp(pinhole[:, 0])
+    assert 0.95 < span < 1.1
+
 # ---- DTLD labels ---------------------------------------------------------------------------------
 
 
