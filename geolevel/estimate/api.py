@@ -403,7 +403,7 @@ def _seen_line(curves):
 
 def _bezier(camera, T, container, ev, line, up_in, hmax, opt):
     """RANSAC cubic Bezier on the strongest edge points near the line; its height by the DTLD method."""
-    if len(line) < 6:
+    if opt.bezier is None or len(line) < 6:
         return None, None, None
     t = np.gradient(line, axis=0)
     nrm = np.stack([-t[:, 1], t[:, 0]], axis=1)

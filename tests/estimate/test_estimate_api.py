@@ -63,6 +63,16 @@ def test_bezier_and_second_estimate_agree():
     assert est.height_from_bezier == pytest.approx(est.height, abs=1.5e-3)
 
 
+def test_without_the_bezier_the_level_is_the_same():
+    c = _beaker()
+    T = _pose(30.0)
+    img = _liquid_image(c, T, 0.05, np.random.default_rng(2), tint=(100, -50, -60))
+    full, lean = estimate_level(img, CAM, c, T), estimate_level(img, CAM, c, T, options=EstimatorOptions(bezier=None))
+    assert lean.ok and lean.height == full.height and lean.confidence == full.confidence
+    np.testing.assert_array_equal(lean.contact_line, full.contact_line)
+    assert lean.bezier is None and lean.height_from_bezier is None and lean.curve_agreement_px is None
+
+
 def test_blank_image_gives_no_estimate_with_reason():
     c = _beaker()
     est = estimate_level(np.full((480, 640, 3), 128, np.uint8), CAM, c, _pose())
@@ -153,7 +163,7 @@ def test_bezier_options_are_validated(kw, err, match):
 
 def test_bezier_must_be_bezier_options():
     assert EstimatorOptions(bezier=BezierOptions(search_px=0.5, max_trials=1)).bezier.search_px == 0.5
-    with pytest.raises(DTypeError, match="`bezier` must be a BezierOptions, got str"):
+    with pytest.raises(DTypeError, match="`bezier` must be a BezierOptions or None, got str"):
         EstimatorOptions(bezier="x")
 
 
