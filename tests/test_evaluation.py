@@ -48,17 +48,22 @@ def test_score_lines_checks_its_lines():
         score_lines(ds, "val", {key: "abcdefg"})
 
 
-def _scene_without_one_liquid_entry(tmp_path):
-    """A copy of fixture scene 000003 whose first image has no entry in scene_gt_liquid.json: (root, that im_id)."""
-    root = tmp_path / "ds"
+def _scene_with_liquid_edit(tmp_path, edit, name="ds"):
+    """A copy of fixture scene 000003 whose liquid truth ``edit(data, first)`` changed: (root, first im_id)."""
+    root = tmp_path / name
     shutil.copytree(DATA / "models", root / "models")
     shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
     liquid = root / "val" / "000003" / "scene_gt_liquid.json"
     data = json.loads(liquid.read_text())
     first = sorted(data, key=int)[0]
-    del data[first]
+    edit(data, first)
     liquid.write_text(json.dumps(data))
     return root, int(first)
+
+
+def _scene_without_one_liquid_entry(tmp_path):
+    """Fixture scene 000003 whose first image has no entry in scene_gt_liquid.json: (root, that im_id)."""
+    return _scene_with_liquid_edit(tmp_path, lambda data, first: data.pop(first))
 
 
 def test_instances_without_liquid_truth_are_counted_and_reported(tmp_path):
@@ -115,28 +120,19 @@ def test_a_line_for_an_instance_without_liquid_truth_is_skipped_not_foreign(tmp_
     assert run.metrics["skipped_no_truth"]["n"] >= 1
 
 
-def _scene_with_first_line_hidden(tmp_path):
-    """A copy of fixture scene 000003 whose first image's first instance is marked hidden: (root, that im_id)."""
-    root = tmp_path / "ds"
-    shutil.copytree(DATA / "models", root / "models")
-    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
-    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
-    data = json.loads(liquid.read_text())
-    first = sorted(data, key=int)[0]
+def _hide_first_line(data, first):
     data[first][0]["visible"] = False
-    liquid.write_text(json.dumps(data))
-    return root, int(first)
+
+
+def _scene_with_first_line_hidden(tmp_path):
+    """Fixture scene 000003 whose first image's first instance is marked hidden: (root, that im_id)."""
+    return _scene_with_liquid_edit(tmp_path, _hide_first_line)
 
 
 def test_a_hidden_interface_is_counted_not_scored(tmp_path):
     # Regression: a container fully behind another was a 100 % MAPE miss and a CL miss for every system.
     root, first = _scene_with_first_line_hidden(tmp_path)
-    liquid = root / "val" / "000003" / "scene_gt_liquid.json"
-    data = json.loads(liquid.read_text())
-    data[str(first)][0]["visible"] = True
-    shown = tmp_path / "shown"
-    shutil.copytree(root, shown)
-    (shown / "val" / "000003" / "scene_gt_liquid.json").write_text(json.dumps(data))
+    shown, _ = _scene_with_liquid_edit(tmp_path, lambda data, first: None, "shown")
     before = evaluate(Dataset(shown), "val", limit=1).metrics
     run = evaluate(Dataset(root), "val", limit=1)
     m = run.metrics
