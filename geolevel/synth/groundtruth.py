@@ -250,11 +250,13 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
     liquid), in front-half order; ``pinhole`` is the whole front half projected without refraction.
     A point seen through another wall and then the air inside (a closed container looked into
     through its top wall) is not solved either, and is left out: its ray would meet the inner
-    surface of the wall it enters by first. Where the curve reaches the opening of an open
-    container (filled to the brim, the meniscus pinned at the rim) it lies on the rim's inner
-    edge: a camera above the liquid sees those points directly over the rim (their pinhole
-    projection); a camera below sees the edge through the glass, solved `BRIM_SOLVE_BELOW_M`
-    under it, where the refracted ray does not graze the rim's top face.
+    surface of the wall it enters by first. A curve along the opening of an upright open
+    container (filled to the brim, the meniscus pinned at the rim) lies on the rim's inner edge:
+    a camera above the liquid sees it directly over the rim (its pinhole projection); a camera
+    below sees it through the glass, solved `BRIM_SOLVE_BELOW_M` under it, where the refracted
+    ray does not graze the rim's top face. A tilted container that touches the rim at one point
+    keeps the refracted line of its other points (the rim point, seen both over the rim and
+    through the glass, is left out).
 
     Examples
     --------
@@ -279,14 +281,12 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
         return np.zeros((0, 2)), np.zeros((0, 2))
     X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
     seen = seen_through_wall(camera, T, container, X, wall_ior=wall_ior)
-    if container.is_open:
+    top = container.inner_bottom() + container.max_height()   # an open cavity's opening, along the axis
+    if container.is_open and np.all(X[:, 2] >= top - _ON_RIM_M):   # an upright brim: the rim's inner edge
         u = curve.up_in_container
-        top = container.inner_bottom() + container.max_height()   # the opening's height along the axis
-        on_rim = X[:, 2] >= top - _ON_RIM_M
         if float(invert(T)[:3, 3] @ u) > curve.offset:
-            fix = on_rim & ~np.all(np.isfinite(seen), axis=1)
-            seen[fix] = fh.xy[fix]
-        elif on_rim.all() and curve.height > BRIM_SOLVE_BELOW_M:
+            return fh.xy.copy(), fh.xy
+        if curve.height > BRIM_SOLVE_BELOW_M:
             below = container.contact_curve(curve.height - BRIM_SOLVE_BELOW_M, u, n=len(curve.points_in_container))
             return seen_contact_line(camera, T, container, below, wall_ior=wall_ior)[0], fh.xy
     return seen[np.all(np.isfinite(seen), axis=1)], fh.xy
