@@ -44,7 +44,7 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     that level plus the meniscus it models, and the ``fluid_level`` keypoint becomes the
     projection of that contact line's front point (`geolevel.glasses.model.spill_keypoints`).
     ``options`` are the estimator's (`geolevel.estimate.options.EstimatorOptions`); by default its
-    own with `REFINE_TOP_MARGIN`. The liquid's status is `WEAK` below
+    own with `REFINE_TOP_MARGIN` and without the Bezier fit (``bezier=None``: the level alone). The liquid's status is `WEAK` below
     `WEAK_CONTACT_LINE_CONFIDENCE`, and the glass's confidence follows its liquid's status
     (`relevel_confidence`). When that estimator has no level to give (an empty or a
     brimful glass, or no clear line), the liquid is `NOT_SEEN` with its reason and the fluid
@@ -72,7 +72,8 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
         return est
     t0 = time.perf_counter()
     container = est.to_container()
-    opt = options if options is not None else EstimatorOptions(top_margin=REFINE_TOP_MARGIN)
+    # Only the level is used here: the free-form Bezier fit (a second estimate) is skipped.
+    opt = options if options is not None else EstimatorOptions(top_margin=REFINE_TOP_MARGIN, bezier=None)
     lv = estimate_level(image, camera, container, est.camera_from_container, up_in_camera=plane.normal, options=opt)
     diag = dict(est.diagnostics)
     diag["contact_line"] = {"status": lv.status, "reason": lv.reason, "confidence": lv.confidence}
