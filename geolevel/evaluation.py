@@ -243,6 +243,7 @@ def _not_visible(records) -> dict:
 
 
 def _statuses(records) -> dict:
+    """Count per ``status`` of records (or of pose results), in first-seen order."""
     out = {}
     for r in records:
         out[r["status"]] = out.get(r["status"], 0) + 1
@@ -296,9 +297,7 @@ def _pose_summary(records) -> dict:
     if not poses:
         return {}
     ok = [p for p in poses if p["status"] == "ok"]
-    statuses = {}
-    for p in poses:
-        statuses[p["status"]] = statuses.get(p["status"], 0) + 1
+    statuses = _statuses(poses)
     tr = [p["translation_err_mm"] for p in ok]
     rot = [p["rotation_err_deg"] for p in ok]
     return {"pose": {"n": len(poses), "ok": len(ok), "statuses": statuses,

@@ -281,8 +281,8 @@ def seen_contact_line(camera: Camera, camera_from_container, container: Containe
         return np.zeros((0, 2)), np.zeros((0, 2))
     X = (fh.points_in_camera - T[:3, 3]) @ T[:3, :3]
     seen = seen_through_wall(camera, T, container, X, wall_ior=wall_ior)
-    top = container.inner_bottom() + container.max_height()   # an open cavity's opening, along the axis
-    if container.is_open and np.all(X[:, 2] >= top - _ON_RIM_M):   # an upright brim: the rim's inner edge
+    # An upright brim, the whole curve on the rim's inner edge (the opening's height along the axis).
+    if container.is_open and np.all(X[:, 2] >= container.inner_bottom() + container.max_height() - _ON_RIM_M):
         u = curve.up_in_container
         if float(invert(T)[:3, 3] @ u) > curve.offset:
             return fh.xy.copy(), fh.xy
