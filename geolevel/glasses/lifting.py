@@ -26,8 +26,9 @@ on the taper (SPILL's 3 degrees by default) and the taper's status says `PRIOR`,
 The liquid's contact height then solves a one-dimensional problem on the fitted glass: the
 fluid keypoint and the liquid-line points against the front point and conic of the inner
 wall's circle at that height (perspective-correct, not a pixel ratio). The wall thickness,
-the bottom thickness and the meniscus cannot be seen in an image of the outer surface: they
-are options with documented defaults and their status is `ASSUMED`.
+the bottom thickness and the meniscus cannot be seen in the outline: they are options with
+documented defaults and their status is `ASSUMED` (the bottom's edge can be found in the image
+afterwards, `geolevel.glasses.bottom`, as `estimate_glass` does).
 
 Examples
 --------
@@ -104,7 +105,8 @@ class LiftOptions:
         outer surface. It sets the inner radius (the volume) and the liquid line's radius.
     bottom : float
         Bottom thickness (m) assumed, 7 mm: the middle of pressed tumblers' 4-11 mm. Its error
-        moves the liquid height one for one.
+        moves the liquid height one for one (`geolevel.glasses.bottom.measure_bottom` reads it
+        off the image where the base's edge shows).
     bottom_std : float
         Spread (m) of real bottoms about ``bottom``, for the volume's uncertainty
         (``std["volume"]``, `geolevel.glasses.result.liquid_volume_std`): 2 mm, that of a
@@ -614,6 +616,23 @@ def _initial(kp_n, has, hc, C, Cinv, plane, opt):
     return np.array([centre[k, 0], centre[k, 1], math.log(R1), math.log(hs[k]), taper])
 
 
+def liquid_from_contact(z_contact: float, bottom: float, meniscus: float, max_height: float) -> float:
+    """Flat liquid height (m above the inner bottom) under a liquid line seen ``z_contact`` above the outer bottom.
+
+    The line is the meniscus's top: the flat level lies ``meniscus`` below it, within
+    ``[0, max_height]``; a line closer than that to the inner bottom is an empty glass's
+    (there is no meniscus to subtract from nothing).
+
+    Examples
+    --------
+    >>> round(liquid_from_contact(0.060, 0.007, 0.002, 0.1) * 1e3, 3), liquid_from_contact(0.008, 0.007, 0.002, 0.1)
+    (51.0, 0.0)
+    """
+    if z_contact - bottom < meniscus:
+        return 0.0
+    return _clamp(z_contact - bottom - meniscus, 0.0, max_height)
+
+
 def _clamp(x: float, lo: float, hi: float) -> float:
     """``np.clip`` of one float, without numpy's per-call cost (NaN stays NaN)."""
     return min(max(x, lo), hi)
@@ -823,9 +842,7 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
         qs["liquid"] = R.NOT_SEEN
         qr["liquid"] = "no fluid keypoint and no liquid line in the evidence"
     else:
-        liquid_h = _clamp(z_c - opt.bottom - opt.meniscus, 0.0, hmax)
-        if z_c - opt.bottom < opt.meniscus:  # a line at the inner bottom: empty, no meniscus to subtract
-            liquid_h = 0.0
+        liquid_h = liquid_from_contact(z_c, opt.bottom, opt.meniscus, hmax)
         volume = container.volume(liquid_h)
         fill = liquid_h / hmax
         qs["liquid"] = R.FITTED if std_z < 0.05 * hmax else R.WEAK
@@ -840,6 +857,7 @@ def lift_glass(evidence: GlassEvidence, camera: Camera, plane: Plane, options: L
     std["bottom"] = opt.bottom_std
     if volume is not None:
         std["volume"] = R.volume_std(r1, h, th, opt.wall, opt.bottom, liquid_h, std, diagnostics["correlation"], opt.bottom_std, std_z)
+    diagnostics["meniscus"] = opt.meniscus
     diagnostics["lift_ms"] = (time.perf_counter() - t0) * 1e3
     return GlassEstimate(status=R.OK, reason="", confidence=_clamp(conf, 0.0, 1.0), radius=r1, bottom_radius=r0, height=h,
                          taper=th, wall=opt.wall, bottom=opt.bottom, contact_height=z_c, liquid_height=liquid_h,

@@ -20,8 +20,9 @@ import numpy as np
 from ..camera import Camera
 from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
-from ..validate import as_bool, as_image, as_instance
+from ..validate import as_bool, as_image, as_instance, as_options
 from . import result as R
+from .bottom import BottomOptions, measure_bottom, with_bottom
 from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .lifting import WEAK_LIQUID_CONFIDENCE, LiftOptions, lift_glass
@@ -52,7 +53,7 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     ``keep_keypoint_level`` (keypoints from a model one trusts) that level is kept as `WEAK`
     instead. Either way ``diagnostics["level_source"] == "keypoints"`` and the estimator's status
     and reason are in ``diagnostics["contact_line"]``. The bottom
-    thickness stays an assumption either way (``quantity_status["bottom"]``).
+    thickness is the estimate's (assumed, or measured by `geolevel.glasses.bottom`; ``quantity_status["bottom"]``).
 
     Examples
     --------
@@ -110,7 +111,8 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
                             est.wall)[4]
     qs, qr = dict(est.quantity_status), dict(est.quantity_reason)
     qs["liquid"] = R.FITTED if lv.confidence >= WEAK_CONTACT_LINE_CONFIDENCE else R.WEAK
-    qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:g} mm assumed"
+    how = "measured" if est.quantity_status.get("bottom") == R.FITTED else "assumed"
+    qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:.3g} mm {how}"
     conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), qs["liquid"])
     # The volume's std from the geometry and the assumed bottom; the contact line's own error
     # has no per-reading estimate (its confidence says how sure it is), so it is not in it.
@@ -142,7 +144,8 @@ def relevel_confidence(confidence: float, old_liquid: str | None, new_liquid: st
 
 
 def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=None, keypoint_options: KeypointOptions | None = None,
-                   lift_options: LiftOptions | None = None, refine_level: bool = True) -> GlassEstimate:
+                   lift_options: LiftOptions | None = None, read_bottom: bool = True, bottom_options: BottomOptions | None = None,
+                   refine_level: bool = True) -> GlassEstimate:
     """Size, pose and fill of the glass in ``bbox`` (``[x, y, w, h]``, pixels).
 
     Parameters
@@ -155,6 +158,11 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     keypoint_model : object with ``predict(image, bbox) -> GlassEvidence``, optional
         E.g. `geolevel.glasses.onnx_keypoints.OnnxKeypointModel`; default: `detect_keypoints`.
     keypoint_options, lift_options : optional
+    read_bottom : bool
+        Measure the bottom thickness from the image (`geolevel.glasses.bottom.measure_bottom`,
+        default True) instead of keeping `LiftOptions.bottom`; where its edge is not seen the
+        assumption stays, and ``diagnostics["bottom"]`` says why.
+    bottom_options : BottomOptions, optional
     refine_level : bool
         Re-estimate the liquid height with the contact-line estimator
         (`geolevel.estimate.estimate_level`) on the lifted glass as a `Container` (default True);
@@ -165,7 +173,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     -------
     GlassEstimate
         Also `NO_GLASS` (no glass-like outline in the box) and `STEMMED`; the timings
-        (``keypoints_ms``, ``lift_ms``, ``refine_ms``) are in ``diagnostics``.
+        (``keypoints_ms``, ``lift_ms``, ``bottom_ms``, ``refine_ms``) are in ``diagnostics``.
     """
     as_instance("camera", camera, Camera, "geolevel Camera")
     if not isinstance(plane, Plane):
@@ -173,6 +181,8 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     if keypoint_model is not None and not callable(getattr(keypoint_model, "predict", None)):
         raise DTypeError(f"`keypoint_model` must have a predict(image, bbox) method, got {type(keypoint_model).__name__}")
     as_bool("refine_level", refine_level)
+    as_bool("read_bottom", read_bottom)
+    bottom_options = as_options("bottom_options", bottom_options, BottomOptions)
     img = as_image("image", image)
     if img.shape[:2] != (camera.height, camera.width):
         # The lift unprojects the keypoints with this camera: another image size puts every ray off.
@@ -189,6 +199,10 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     if not ev.has_keypoint[[0, 2, 3]].all():
         return failure(R.NO_GLASS, "no glass-like outline (two straight sides and a rim) in the region", ev.keypoints)
     est = lift_glass(ev, camera, plane, lift_options)
+    if est.ok and read_bottom:
+        tb = time.perf_counter()
+        est = with_bottom(est, measure_bottom(img, camera, est, bottom_options), bottom_options)
+        est.diagnostics["bottom_ms"] = (time.perf_counter() - tb) * 1e3
     if est.ok and refine_level:
         est = refine_with_contact_line(image, camera, plane, est, keep_keypoint_level=keypoint_model is not None)
     elif est.ok:

@@ -1,0 +1,150 @@
+"""Tests of geolevel.glasses.bottom: the bottom thickness from the solid base's edge."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import draw_liquid
+
+from geolevel import Camera
+from geolevel.container import frustum
+from geolevel.errors import DTypeError, InputError
+from geolevel.glasses import result as R
+from geolevel.glasses.bottom import BottomOptions, BottomReading, measure_bottom, with_bottom
+from geolevel.glasses.evidence import GlassEvidence
+from geolevel.glasses.lifting import LiftOptions, glass_keypoints, glass_pose, lift_glass
+from geolevel.glasses.model import outline_points
+from geolevel.glasses.pipeline import estimate_glass
+from geolevel.glasses.result import failure
+from geolevel.pose import Plane
+
+CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
+TABLE = Plane([0.0, -np.cos(0.5), -np.sin(0.5)], 0.3)
+R0, R1, HEIGHT = 0.03, 0.04, 0.11
+WALL = LiftOptions.wall
+
+
+#: Where the glass stands (plane frame, m): 150 px wide at 640x480, seen 29 degrees from above.
+AT = (0.0, 0.35)
+
+
+NO_MENISCUS = LiftOptions(meniscus=0.0)
+
+
+def _scene(bottom, liquid_h, seed=3, tint=(60, -20, -30), lift=NO_MENISCUS):
+    """A glass lifted from its exact outline (bottom assumed), and an image of its liquid over a ``bottom`` base."""
+    T = glass_pose(TABLE, *AT)
+    xy = glass_keypoints(CAM, T, R0, R1, HEIGHT, bottom + liquid_h)
+    rim, base, sides = outline_points(CAM, T, R0, R1, HEIGHT)
+    est = lift_glass(GlassEvidence(xy, rim_points=rim, base_points=base, side_points=sides), CAM, TABLE, lift)
+    assert est.ok, est.reason
+    glass = frustum("g", bottom_outer_radius=R0, top_outer_radius=R1, height=HEIGHT, wall=WALL, bottom=bottom)
+    # The liquid's body is tinted down to draw_liquid's lower curve, 0.5 mm above the inner
+    # bottom; seen through the wall, that edge reads within 0.2 mm of the bottom itself.
+    img = draw_liquid(CAM, glass, T, liquid_h, np.random.default_rng(seed), tint=tint, meniscus=False)
+    return est, img
+
+
+@pytest.mark.parametrize("bottom, tint", [(0.004, (60, -20, -30)), (0.0065, (-60, -50, -40)), (0.0095, (60, -20, -30)),
+                                          (0.012, (-60, -50, -40))])
+def test_the_edge_of_a_drawn_base_gives_the_bottom(bottom, tint):
+    # A red liquid changes hue more than brightness (2.8 grey levels): the colour gradient sees it.
+    est, img = _scene(bottom, 0.05, tint=tint)
+    reading = measure_bottom(img, CAM, est)
+    assert reading.status == R.FITTED, reading.reason
+    assert reading.bottom == pytest.approx(bottom, abs=0.3e-3)
+    assert reading.prominence >= BottomOptions.min_prominence
+    assert reading.thicknesses.shape == reading.scores.shape
+    new = with_bottom(est, reading)
+    assert new.bottom == reading.bottom and new.quantity_status["bottom"] == R.FITTED
+    # The liquid line stays; the level under it is the measured bottom's.
+    assert new.contact_height == est.contact_height
+    assert new.liquid_height == pytest.approx(est.contact_height - reading.bottom)
+    assert new.volume == pytest.approx(new.to_container().volume(new.liquid_height))
+    assert new.fill_fraction == pytest.approx(new.liquid_height / new.to_container().max_height())
+    assert new.std["bottom"] == BottomOptions.fitted_std
+
+
+def test_a_blank_image_keeps_the_assumed_bottom_with_a_reason():
+    est, _ = _scene(0.008, 0.05)
+    reading = measure_bottom(np.full((480, 640, 3), 128, np.uint8), CAM, est)
+    assert reading.status == R.ASSUMED and reading.bottom is None and reading.reason
+    new = with_bottom(est, reading)
+    assert new.bottom == est.bottom and new.liquid_height == est.liquid_height
+    assert new.diagnostics["bottom"]["status"] == R.ASSUMED
+
+
+def test_the_search_stops_below_the_liquid_line():
+    # A line 4 mm up leaves less than the 3 mm margin above the 3 mm lowest bottom (the lift
+    # finds lines from its assumed bottom up: assume a thin one).
+    est, img = _scene(0.002, 0.002, lift=LiftOptions(meniscus=0.0, bottom=0.002))
+    reading = measure_bottom(img, CAM, est)
+    assert reading.status == R.ASSUMED and "no room" in reading.reason
+    # Within the range that is left, the liquid line's own edge is not taken for the bottom.
+    est, img = _scene(0.005, 0.010)
+    reading = measure_bottom(img, CAM, est)
+    assert reading.thicknesses.max() <= est.contact_height - BottomOptions.liquid_margin + 1e-9
+    assert reading.status == R.FITTED and reading.bottom == pytest.approx(0.005, abs=0.3e-3)
+
+
+def test_a_failed_estimate_has_nothing_to_measure():
+    est = failure(R.NO_GLASS, "none")
+    reading = measure_bottom(np.zeros((480, 640, 3), np.uint8), CAM, est)
+    assert reading.status == R.ASSUMED and "no_glass" in reading.reason
+    assert with_bottom(est, reading).status == R.NO_GLASS
+
+
+class _ExactOutline:
+    """A keypoint model (the `estimate_glass` interface) that sees the glass's exact outline."""
+
+    def __init__(self, z_contact):
+        T = glass_pose(TABLE, *AT)
+        rim, base, sides = outline_points(CAM, T, R0, R1, HEIGHT)
+        self.evidence = GlassEvidence(glass_keypoints(CAM, T, R0, R1, HEIGHT, z_contact), rim_points=rim, base_points=base,
+                                      side_points=sides, score=1.0)
+
+    def predict(self, image, bbox):
+        return self.evidence
+
+
+def test_estimate_glass_reads_the_bottom_unless_told_not_to():
+    bottom, liquid_h = 0.0095, 0.05
+    _, img = _scene(bottom, liquid_h)
+    model, lift = _ExactOutline(bottom + liquid_h), LiftOptions(meniscus=0.0)
+    on = estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, lift_options=lift, refine_level=False)
+    off = estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, lift_options=lift, refine_level=False,
+                         read_bottom=False)
+    assert on.quantity_status["bottom"] == R.FITTED and on.bottom == pytest.approx(bottom, abs=0.3e-3)
+    assert on.diagnostics["bottom_ms"] > 0
+    assert off.quantity_status["bottom"] == R.ASSUMED and off.bottom == LiftOptions.bottom and "bottom" not in off.diagnostics
+    assert on.liquid_height == pytest.approx(off.liquid_height + off.bottom - on.bottom)
+    with pytest.raises(DTypeError, match="`bottom_options`"):
+        estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, bottom_options="thin")
+
+
+def test_bad_input_names_the_parameter():
+    est, img = _scene(0.008, 0.05)
+    with pytest.raises(InputError, match="`image` is 320x240"):
+        measure_bottom(img[::2, ::2], CAM, est)
+    with pytest.raises(DTypeError, match="`estimate`"):
+        measure_bottom(img, CAM, "glass")
+    with pytest.raises(DTypeError, match="`camera`"):
+        measure_bottom(img, None, est)
+    with pytest.raises(DTypeError, match="`reading`"):
+        with_bottom(est, 0.008)
+    with pytest.raises(InputError, match="`search_range`"):
+        BottomOptions(search_range=(0.01, 0.005))
+    with pytest.raises(InputError, match="`search_range`"):
+        BottomOptions(search_range=0.01)
+    with pytest.raises(InputError, match="`min_points`"):
+        BottomOptions(min_points=2)
+    with pytest.raises(InputError, match="`step`"):
+        BottomOptions(step=-1e-3)
+    with pytest.raises(DTypeError, match="`options`"):
+        measure_bottom(img, CAM, est, options={"step": 1e-3})
+
+
+def test_a_reading_is_a_value_with_defaults():
+    r = BottomReading(R.ASSUMED, "why")
+    assert not r.fitted and r.bottom is None and r.thicknesses.shape == (0,)
+    assert replace(r, status=R.FITTED, bottom=0.007).fitted
