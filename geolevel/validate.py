@@ -137,6 +137,25 @@ def as_int(name: str, value, *, minimum: int | None = None) -> int:
     return v
 
 
+def as_size(name: str, value, maximum: int | None = None) -> tuple[int, int]:
+    """``value`` as a ``(width, height)`` pair of ints >= 1 (and <= ``maximum`` px a side).
+
+    Examples
+    --------
+    >>> as_size("image_size", (640, 480))
+    (640, 480)
+    """
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise DTypeError(f"`{name}` must be (width, height), got {type(value).__name__} {value!r}")
+    if len(value) != 2:
+        raise ShapeError(f"`{name}` must be (width, height), got {tuple(value)!r}"
+                         + (": an image's shape is (H, W, 3)" if len(value) == 3 else ""))
+    size = (as_int(name, value[0], minimum=1), as_int(name, value[1], minimum=1))
+    if maximum is not None and max(size) > maximum:
+        raise InputError(f"`{name}` must be at most {maximum} px a side, got {size}")
+    return size
+
+
 def as_direction(name: str, value) -> np.ndarray:
     """``value`` as a unit ``(3,)`` float64 vector; a zero or non-finite vector is an error.
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_array, as_image, as_instance, as_int, as_points, as_scalar
+from ..validate import as_array, as_image, as_instance, as_int, as_points, as_scalar, as_size
 
 #: Growth of the crop box on each side, as a fraction of the silhouette's width and height:
 #: room for the outline's polygonization and a pose error of a few pixels.
@@ -84,7 +84,7 @@ def crop_box(outline, image_size, margin: float = CROP_MARGIN):
     """
     xy = as_points("outline", outline, 2)
     margin = as_scalar("margin", margin, nonnegative=True)
-    W, H = _image_size(image_size)
+    W, H = as_size("image_size", image_size)
     if len(xy) < 3:
         return None
     lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -153,19 +153,13 @@ def paste_probability(prob, box, image_size) -> np.ndarray:
     p = as_array("prob", prob, "an (S, S) float array").astype(np.float32)
     if p.ndim != 2:
         raise ShapeError(f"`prob` must be an (S, S) array, got shape {p.shape}")
-    W, H = _image_size(image_size)
+    W, H = as_size("image_size", image_size)
     out = np.zeros((H, W), np.float32)
     x0, y0, x1, y1 = _box(box, (W, H))
     part, (cx0, cy0, cx1, cy1) = _box_map(p, (x0, y0, x1, y1), (W, H))
     if part is not None:
         out[cy0:cy1, cx0:cx1] = part
     return out
-
-
-def _image_size(image_size):
-    if isinstance(image_size, (str, bytes)) or not hasattr(image_size, "__len__") or len(image_size) != 2:
-        raise ShapeError(f"`image_size` must be (width, height), got {image_size!r}")
-    return as_int("image_size", image_size[0], minimum=1), as_int("image_size", image_size[1], minimum=1)
 
 
 def _box(box, image_size):

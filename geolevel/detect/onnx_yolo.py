@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DTypeError, InputError, ShapeError
+from ..errors import InputError, ShapeError
 from ..onnx_session import cpu_session
-from ..validate import as_image, as_int, as_items, as_options, as_scalar, choice
+from ..validate import as_image, as_int, as_items, as_options, as_scalar, as_size, choice
 from .base import Detection, DetectorOptions, as_boxes, as_class_names, clip_boxes, detections_from_arrays, nms
 
 #: Output layouts `decode_yolo` reads; "auto" picks one from the shape and the class count.
@@ -54,19 +54,6 @@ LAYOUTS = ("auto", "v5", "v8")
 #: Largest side (px) of a model input: exported YOLO models take 320 to 1536; an 8192 x 8192
 #: input is already a 0.8 GB float32 tensor, so a larger one is a mistake (a product, mm for px).
 MAX_INPUT_PX = 8192
-
-
-def _as_size(name: str, value, maximum: int | None = None) -> tuple[int, int]:
-    """``value`` as a ``(width, height)`` pair of ints >= 1 (and <= ``maximum``), or an error naming ``name``."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise DTypeError(f"`{name}` must be (width, height), got {type(value).__name__} {value!r}")
-    if len(value) != 2:
-        raise ShapeError(f"`{name}` must be (width, height), got {tuple(value)!r}"
-                         + (": an image's shape is (H, W, 3)" if len(value) == 3 else ""))
-    size = (as_int(name, value[0], minimum=1), as_int(name, value[1], minimum=1))
-    if maximum is not None and max(size) > maximum:
-        raise InputError(f"`{name}` must be at most {maximum} px a side (`MAX_INPUT_PX`, a model input's largest), got {size}")
-    return size
 
 
 @dataclass(frozen=True)
@@ -102,7 +89,7 @@ class YoloOptions(DetectorOptions):
         if self.input_size is not None:
             if not (isinstance(self.input_size, (str, bytes)) or hasattr(self.input_size, "__len__")):
                 raise ShapeError(f"`input_size` must be (width, height), got {self.input_size!r}")
-            object.__setattr__(self, "input_size", _as_size("input_size", self.input_size, MAX_INPUT_PX))
+            object.__setattr__(self, "input_size", as_size("input_size", self.input_size, MAX_INPUT_PX))
         pad = as_int("pad_value", self.pad_value, minimum=0)
         if pad > 255:
             raise InputError(f"`pad_value` must be in 0..255, got {pad}")
@@ -152,8 +139,8 @@ class Letterbox:
         ...
         geolevel.errors.ShapeError: `image_size` must be (width, height), got (100, 100, 3): an image's shape is (H, W, 3)
         """
-        W, H = _as_size("image_size", image_size)
-        w, h = _as_size("input_size", input_size, MAX_INPUT_PX)
+        W, H = as_size("image_size", image_size)
+        w, h = as_size("input_size", input_size, MAX_INPUT_PX)
         r = min(w / W, h / H)
         new_w, new_h = min(w, max(1, round(W * r))), min(h, max(1, round(H * r)))
         return cls((W, H), (w, h), (new_w / W, new_h / H), ((w - new_w) // 2, (h - new_h) // 2))

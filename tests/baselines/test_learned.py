@@ -285,7 +285,7 @@ def test_crop_image_refuses_bad_boxes(box, err, match):
 
 def test_image_size_must_be_a_pair():
     outline = np.array([[10.0, 20.0], [30.0, 20.0], [30.0, 60.0]])
-    with pytest.raises(ShapeError, match="`image_size` must be \\(width, height\\), got 64"):
+    with pytest.raises(DTypeError, match="`image_size` must be \\(width, height\\), got int 64"):
         crop_box(outline, 64)
     with pytest.raises(ShapeError, match="`image_size` must be \\(width, height\\), got \\(6,\\)"):
         paste_probability(np.ones((8, 8)), (0, 0, 4, 4), (6,))
