@@ -367,7 +367,7 @@ class OnnxLiquidSegmenter:
         ------
         DTypeError, ShapeError, InputError
             ``camera`` is not a Camera, ``image`` is no image of its size, a placement is not a
-            ``(Container, rigid (4, 4) pose)`` pair (`geolevel.estimate.api.check_placements`).
+            ``(Container, rigid (4, 4) pose)`` pair (`geolevel.container.check_placements`).
 
         Examples
         --------
@@ -398,7 +398,8 @@ class OnnxLiquidSegmenter:
         import cv2
 
         from ..camera import Camera
-        from ..estimate.api import check_placements, outlines_by_depth
+        from ..container import check_placements
+        from ..estimate.api import outlines_by_depth
         from ..projection import silhouette_polygon
         from .masks import line_from_liquid_mask
 

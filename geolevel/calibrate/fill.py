@@ -616,7 +616,7 @@ def _check_image(item, where: str) -> None:
         as_scalar("volume", item.volume, nonnegative=True)
         if item.up_in_camera is not None:
             as_direction("up_in_camera", item.up_in_camera)
-        from ..estimate.api import check_placements
+        from ..container import check_placements
 
         check_placements(item.placements)
     except (ValueError, TypeError) as err:

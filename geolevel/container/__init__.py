@@ -12,12 +12,12 @@ Examples
 """
 
 from .meshes import BOTTOM, SIDE, TOP
-from .model import UPRIGHT, ContactCurve, Container
+from .model import UPRIGHT, ContactCurve, Container, check_placements
 from .solids import BoxSolid, FrustumSolid, MeshSolid, RayHits, Section
 from .spec import box, check_volume_table, cylinder, from_mesh, from_spec, frustum, height_volume_table, to_spec, volume_table_entry
 
 __all__ = [
     "BOTTOM", "SIDE", "TOP", "UPRIGHT", "BoxSolid", "ContactCurve", "Container", "FrustumSolid",
-    "MeshSolid", "RayHits", "Section", "box", "check_volume_table", "cylinder", "from_mesh", "from_spec", "frustum",
+    "MeshSolid", "RayHits", "Section", "box", "check_placements", "check_volume_table", "cylinder", "from_mesh", "from_spec", "frustum",
     "height_volume_table", "to_spec", "volume_table_entry",
 ]

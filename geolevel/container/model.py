@@ -447,3 +447,29 @@ def _opening_min(cavity, u) -> float:
             return cavity._support(u)[1]
         return float((cavity.vertices[np.unique(top)] @ u).min())
     raise GeometryError(f"unknown cavity type {type(cavity).__name__}")
+
+
+def check_placements(placements) -> list:
+    """``placements`` as a list of ``(Container, rigid (4, 4) camera_from_container)``, or an error naming the bad one.
+
+    Examples
+    --------
+    >>> from geolevel.container import cylinder
+    >>> len(check_placements([(cylinder("c", outer_radius=0.03, height=0.1, wall=0.002, bottom=0.003), np.eye(4))]))
+    1
+    >>> check_placements([("beaker-250ml", np.eye(4))])
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.DTypeError: `placements[0][0]` must be a geolevel Container, got str
+    """
+    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
+        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
+    items = []
+    for i, p in enumerate(placements):
+        if not (isinstance(p, (tuple, list)) and len(p) == 2):
+            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
+                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
+        if not isinstance(p[0], Container):
+            raise DTypeError(f"`placements[{i}][0]` must be a geolevel Container, got {type(p[0]).__name__}")
+        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
+    return items

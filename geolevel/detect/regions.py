@@ -22,11 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import Camera
-from ..container import Container
-from ..errors import DTypeError, InputError, ShapeError
+from ..container import check_placements
+from ..errors import InputError, ShapeError
 from ..projection import silhouette_polygon
-from ..transforms import as_rigid
-from ..validate import as_image, as_int, as_points, as_scalar
+from ..validate import as_image, as_instance, as_int, as_points, as_scalar
 from .base import Detection, as_boxes, as_class_names, clip_boxes, detections_from_arrays
 
 
@@ -139,18 +138,8 @@ class SilhouetteDetector:
     """
 
     def __init__(self, camera: Camera, placements, margin: float = 0.0, segments: int = 64):
-        if not isinstance(camera, Camera):
-            raise InputError(f"`camera` must be a Camera, got {type(camera).__name__}")
-        self.camera = camera
-        if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
-            raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
-        items = list(placements)
-        for i, item in enumerate(items):
-            if not (isinstance(item, (tuple, list)) and len(item) == 2):
-                raise InputError(f"`placements[{i}]` must be a (container, camera_from_container) pair, got {type(item).__name__}")
-            if not isinstance(item[0], Container):
-                raise DTypeError(f"`placements[{i}][0]` must be a geolevel Container, got {type(item[0]).__name__}")
-        self.placements = [(c, as_rigid(f"placements[{i}] camera_from_container", T)) for i, (c, T) in enumerate(items)]
+        self.camera = as_instance("camera", camera, Camera, "geolevel Camera")
+        self.placements = check_placements(placements)
         if not self.placements:
             raise InputError("`placements` must hold at least one (container, camera_from_container), got none")
         self.class_names = tuple(c.name for c, _ in self.placements)

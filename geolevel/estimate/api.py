@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import Camera
-from ..container import Container
+from ..container import Container, check_placements
 from ..errors import DTypeError, InputError
 from ..fitting import CubicBezierModel, parabolic_peaks, ransac
 from ..physics import wall_ior
@@ -504,32 +504,6 @@ def _line_level(camera, T, container, xy, up_in, hmax, meniscus, refraction=True
         return None
     hs = container.heights_of(P, up_in) - meniscus
     return float(np.clip(np.mean(hs), 0.0, hmax))
-
-
-def check_placements(placements) -> list:
-    """``placements`` as a list of ``(Container, rigid (4, 4) camera_from_container)``, or an error naming the bad one.
-
-    Examples
-    --------
-    >>> from geolevel import catalog
-    >>> len(check_placements([(catalog.load("beaker-250ml"), np.eye(4))]))
-    1
-    >>> check_placements([("beaker-250ml", np.eye(4))])
-    Traceback (most recent call last):
-    ...
-    geolevel.errors.DTypeError: `placements[0][0]` must be a geolevel Container, got str
-    """
-    if placements is None or isinstance(placements, (str, bytes)) or not hasattr(placements, "__iter__"):
-        raise DTypeError(f"`placements` must be a sequence of (Container, camera_from_container) pairs, got {type(placements).__name__}")
-    items = []
-    for i, p in enumerate(placements):
-        if not (isinstance(p, (tuple, list)) and len(p) == 2):
-            raise DTypeError(f"`placements[{i}]` must be a (Container, camera_from_container) pair, got {type(p).__name__}"
-                             + (f" of {len(p)}" if isinstance(p, (tuple, list)) else ""))
-        if not isinstance(p[0], Container):
-            raise DTypeError(f"`placements[{i}][0]` must be a geolevel Container, got {type(p[0]).__name__}")
-        items.append((p[0], as_rigid(f"placements[{i}]", p[1])))
-    return items
 
 
 def outlines_by_depth(camera: Camera, placements):

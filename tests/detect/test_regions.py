@@ -94,11 +94,11 @@ def test_silhouette_detector_bad_input():
         SilhouetteDetector(CAM, [(BEAKER, _upright(0, 0.05, 0.5))]).detect(np.zeros((48, 64), np.uint8))
     with pytest.raises(InputError, match="`placements` must hold at least one"):
         SilhouetteDetector(CAM, [])
-    with pytest.raises(InputError, match="`placements\\[0\\]` must be a \\(container, camera_from_container\\) pair"):
+    with pytest.raises(DTypeError, match="`placements\\[0\\]` must be a \\(Container, camera_from_container\\) pair, got Container"):
         SilhouetteDetector(CAM, [BEAKER])
-    with pytest.raises(ValueError, match="placements\\[0\\] camera_from_container"):
+    with pytest.raises(ValueError, match="placements\\[0\\]"):
         SilhouetteDetector(CAM, [(BEAKER, np.eye(3))])
-    with pytest.raises(InputError, match="`camera` must be a Camera"):
+    with pytest.raises(DTypeError, match="`camera` must be a geolevel Camera, got str"):
         SilhouetteDetector("cam", [(BEAKER, np.eye(4))])
     with pytest.raises(DTypeError, match="`placements\\[1\\]\\[0\\]` must be a geolevel Container, got str"):
         SilhouetteDetector(CAM, [(BEAKER, np.eye(4)), ("beaker", np.eye(4))])
