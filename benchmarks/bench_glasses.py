@@ -2,8 +2,8 @@
 
 For every glass (a frustum/cylinder instance) of a split, the chain `estimate_glass` runs: the
 classical keypoints in its ground-truth box (``bbox_obj``), the lifting on the support plane
-(from the extrinsics, or fitted to the depth image with ``--plane depth``), the bottom thickness
-from the image (`geolevel.glasses.bottom`), then the level by
+(from the extrinsics, or fitted to the depth image with ``--plane depth``), the wall and bottom
+thickness from the image (`geolevel.glasses.pipeline.measured_thickness`), then the level by
 the contact-line estimator on the lifted glass when the lift is ok (the ``fluid_level``
 keypoint becomes its front point). Each stage is timed separately on this process's core::
 
@@ -22,9 +22,9 @@ Prints medians:
   the true contact height over the outer height: with the detector's points, with the true
   fluid point on the detected geometry, and with all-true points (the construction's own
   error, split into tumblers and tapered glasses); SPILL's pixel ratio for comparison;
-- the bottom thickness (`geolevel.glasses.bottom.measure_bottom`, off with ``--no-bottom``):
-  how many were measured and the error (mm) of the measured and of the assumed ones;
-- ms per glass for keypoints, lifting, the bottom and refinement, and the chain.
+- the wall and the bottom thickness (off with ``--no-thickness``): how many were measured and
+  the error (mm) of the measured and of the assumed ones;
+- ms per glass for keypoints, lifting, the thicknesses and refinement, and the chain.
 
 Datasets: ``render_glasses_dataset(out, n_images=12, seed=SEED)``
 (`geolevel.synth.glassware`); dev seed 101, held-out seeds 202 and 303.
@@ -43,13 +43,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from geolevel.dataset import Dataset  # noqa: E402
-from geolevel.glasses.bottom import measure_bottom, with_bottom  # noqa: E402
 from geolevel.glasses.image_fill import height_fraction, image_height_fraction  # noqa: E402
 from geolevel.glasses.keypoints import detect_keypoints  # noqa: E402
 from geolevel.glasses.keypoints_gt import instance_keypoints  # noqa: E402
 from geolevel.glasses.lifting import lift_glass  # noqa: E402
 from geolevel.glasses.model import KEYPOINT_NAMES  # noqa: E402
-from geolevel.glasses.pipeline import refine_with_contact_line  # noqa: E402
+from geolevel.glasses.pipeline import measured_thickness, refine_with_contact_line  # noqa: E402
 from geolevel.metrics import keypoint_errors  # noqa: E402
 from geolevel.pose import Plane  # noqa: E402
 from geolevel.pose.plane import PlaneOptions, fit_plane_from_depth  # noqa: E402
@@ -89,7 +88,7 @@ def _fill_volume(row, est, tag, container, h_true):
     row[f"volume_err_ml_{tag}"] = (est.volume - v_true) * 1e6
 
 
-def run(root, split, plane_source, bottom=True):
+def run(root, split, plane_source, thickness=True):
     ds = Dataset(root)
     rows = []
     for frame in ds.frames(split, load_depth=plane_source == "depth"):
@@ -108,8 +107,8 @@ def run(root, split, plane_source, bottom=True):
             t1 = time.perf_counter()
             est = lift_glass(ev, frame.camera, plane) if plane is not None else None
             tb = time.perf_counter()
-            if bottom and est is not None and est.ok:
-                est = with_bottom(est, measure_bottom(frame.rgb, frame.camera, est))
+            if thickness and est is not None and est.ok:
+                est = measured_thickness(frame.rgb, frame.camera, est)
             t2 = time.perf_counter()
             final = refine_with_contact_line(frame.rgb, frame.camera, plane, est) if est is not None and est.ok else est
             t3 = time.perf_counter()
@@ -121,7 +120,7 @@ def run(root, split, plane_source, bottom=True):
             row = {"scene": frame.scene, "im_id": frame.im_id, "gt_idx": inst.gt_idx, "glass": c.name, "taper_deg_true": taper,
                    "kp_err_px": _kp_err(ev.keypoints, gt_kp),
                    "kp_err_final_px": _kp_err(final.keypoints if final is not None and final.ok else ev.keypoints, gt_kp),
-                   "kp_ms": (t1 - t0) * 1e3, "lift_ms": (tb - t1) * 1e3, "bottom_ms": (t2 - tb) * 1e3,
+                   "kp_ms": (t1 - t0) * 1e3, "lift_ms": (tb - t1) * 1e3, "thickness_ms": (t2 - tb) * 1e3,
                    "refine_ms": (t3 - t2) * 1e3 if final is not None and final.ok else None,
                    "status": est.status if est else "no_plane", "true_fill": h_true / c.max_height(), "true_h_mm": h_true * 1e3,
                    "true_height_fraction": z_true / c.outer.z1, "image_only": _image_only(ev, gt_kp, vp_true)}
@@ -134,6 +133,7 @@ def run(root, split, plane_source, bottom=True):
                             "taper_err_deg": float(np.degrees(est.taper)) - taper,
                             "taper_deg": float(np.degrees(est.taper)), "taper_status": est.quantity_status["taper"],
                             "bottom_err_mm": (est.bottom - c.cavity.z0) * 1e3, "bottom_status": est.quantity_status["bottom"],
+                            "wall_err_mm": (est.wall - c.wall_thickness) * 1e3, "wall_status": est.quantity_status["wall"],
                             "level_source": final.diagnostics.get("level_source"), "contact_line": final.diagnostics.get("contact_line")})
                 _fill_volume(row, est, "keypoints", c, h_true)
                 _fill_volume(row, final, "final", c, h_true)
@@ -185,11 +185,12 @@ def summarise(rows):
                             "no_level_true_fills": [round(r["true_fill"], 2) for r in rows
                                                     if r.get("radius_err") is not None and r.get("fill_err_pp_final") is None]},
             "image_only_height_fraction": {"all": image_only(), "tumblers": image_only(tumbler), "tapered": image_only(tapered)},
-            "bottom": {"fitted": sum(1 for r in rows if r.get("bottom_status") == "fitted"),
-                       "err_median_mm": {st: med("bottom_err_mm", sel=lambda r, st=st: r.get("bottom_status") == st) for st in ("fitted", "assumed")},
-                       "err_median_mm_all": med("bottom_err_mm")},
-            "ms_median": {"keypoints": med("kp_ms"), "lift": med("lift_ms"), "bottom": med("bottom_ms"), "refine": med("refine_ms"),
-                          "chain": float(np.median([r["kp_ms"] + r["lift_ms"] + r["bottom_ms"] + (r["refine_ms"] or 0.0) for r in rows])) if rows else None}}
+            **{q: {"fitted": sum(1 for r in rows if r.get(f"{q}_status") == "fitted"),
+                   "err_median_mm": {st: med(f"{q}_err_mm", sel=lambda r, st=st, q=q: r.get(f"{q}_status") == st) for st in ("fitted", "assumed")},
+                   "err_median_mm_all": med(f"{q}_err_mm")} for q in ("wall", "bottom")},
+            "ms_median": {"keypoints": med("kp_ms"), "lift": med("lift_ms"), "thickness": med("thickness_ms"), "refine": med("refine_ms"),
+                          "chain": float(np.median([r["kp_ms"] + r["lift_ms"] + r["thickness_ms"] + (r["refine_ms"] or 0.0) for r in rows]))
+                          if rows else None}}
 
 
 def main(argv=None):
@@ -198,9 +199,9 @@ def main(argv=None):
     p.add_argument("--split", default="test")
     p.add_argument("--plane", default="extrinsics", choices=("extrinsics", "depth"))
     p.add_argument("--json", help="write per-glass rows and the summary here")
-    p.add_argument("--no-bottom", action="store_true", help="keep the assumed bottom (no `measure_bottom`)")
+    p.add_argument("--no-thickness", action="store_true", help="keep the assumed wall and bottom (no `measured_thickness`)")
     args = p.parse_args(argv)
-    rows = run(args.dataset, args.split, args.plane, bottom=not args.no_bottom)
+    rows = run(args.dataset, args.split, args.plane, thickness=not args.no_thickness)
     summary = summarise(rows)
     print(json.dumps(summary, indent=1))
     if args.json:

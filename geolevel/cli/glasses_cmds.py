@@ -29,7 +29,7 @@ def glass_dict(est, bbox) -> dict:
         "status": est.status, "reason": est.reason, "confidence": float(est.confidence),
         "radius_mm": mm(est.radius), "height_mm": mm(est.height),
         "taper_deg": None if est.taper is None else float(np.degrees(est.taper)),
-        "bottom_mm": mm(est.bottom) if est.ok else None,
+        "wall_mm": mm(est.wall) if est.ok else None, "bottom_mm": mm(est.bottom) if est.ok else None,
         "liquid_h_mm": mm(est.liquid_height), "fill_fraction": est.fill_fraction,
         "volume_ml": None if est.volume is None else est.volume * 1e6,
         "volume_std_ml": None if est.std.get("volume") is None else est.std["volume"] * 1e6,

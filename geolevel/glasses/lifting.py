@@ -28,7 +28,7 @@ fluid keypoint and the liquid-line points against the front point and conic of t
 wall's circle at that height (perspective-correct, not a pixel ratio). The wall thickness,
 the bottom thickness and the meniscus cannot be seen in the outline: they are options with
 documented defaults and their status is `ASSUMED` (the bottom's edge can be found in the image
-afterwards, `geolevel.glasses.bottom`, as `estimate_glass` does).
+afterwards, `geolevel.glasses.thickness`, as `estimate_glass` does).
 
 Examples
 --------
@@ -101,11 +101,12 @@ class LiftOptions:
     Attributes
     ----------
     wall : float
-        Wall thickness (m) assumed, 2 mm: a drinking glass is 1.2-3.5 mm; images show only the
-        outer surface. It sets the inner radius (the volume) and the liquid line's radius.
+        Wall thickness (m) assumed, 2 mm: a drinking glass is 1.2-3.5 mm; the outline does not
+        show it (`geolevel.glasses.thickness.measure_wall` reads it off the rim). It sets the
+        inner radius (the volume) and the liquid line's radius.
     bottom : float
         Bottom thickness (m) assumed, 7 mm: the middle of pressed tumblers' 4-11 mm. Its error
-        moves the liquid height one for one (`geolevel.glasses.bottom.measure_bottom` reads it
+        moves the liquid height one for one (`geolevel.glasses.thickness.measure_bottom` reads it
         off the image where the base's edge shows).
     bottom_std : float
         Spread (m) of real bottoms about ``bottom``, for the volume's uncertainty

@@ -22,11 +22,11 @@ from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
 from ..validate import as_bool, as_image, as_instance, as_options
 from . import result as R
-from .bottom import BottomOptions, measure_bottom, with_bottom
 from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .lifting import WEAK_LIQUID_CONFIDENCE, LiftOptions, lift_glass
 from .result import GlassEstimate, failure
+from .thickness import BottomOptions, WallOptions
 
 #: Level hypotheses kept this far (m) below the lifted rim: the lifted height is ~1.5 % off (1-2 mm)
 #: and the rim's own edges are 1-3 mm thick, so the estimator's 1.5 mm default lets the rim win.
@@ -53,7 +53,7 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     ``keep_keypoint_level`` (keypoints from a model one trusts) that level is kept as `WEAK`
     instead. Either way ``diagnostics["level_source"] == "keypoints"`` and the estimator's status
     and reason are in ``diagnostics["contact_line"]``. The bottom
-    thickness is the estimate's (assumed, or measured by `geolevel.glasses.bottom`; ``quantity_status["bottom"]``).
+    thickness is the estimate's (assumed, or measured by `geolevel.glasses.thickness`; ``quantity_status["bottom"]``).
 
     Examples
     --------
@@ -123,6 +123,27 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
                    keypoints=kp, std=std, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
 
 
+def measured_thickness(image, camera: Camera, est: GlassEstimate, wall_options: WallOptions | None = None,
+                       bottom_options: BottomOptions | None = None) -> GlassEstimate:
+    """The estimate with the wall, then the bottom (which uses the wall), measured where the image shows them.
+
+    `geolevel.glasses.thickness.measure_wall` and `~geolevel.glasses.thickness.measure_bottom`
+    put together by `~geolevel.glasses.thickness.with_thickness`; what is not seen stays assumed.
+
+    Examples
+    --------
+    >>> from geolevel.glasses.result import failure
+    >>> cam = Camera.from_intrinsics(300, 300, 79.5, 59.5, 160, 120)
+    >>> measured_thickness(np.zeros((120, 160, 3), np.uint8), cam, failure("no_glass", "none")).status
+    'no_glass'
+    """
+    from .thickness import measure_bottom, measure_wall, with_thickness
+
+    wall = measure_wall(image, camera, est, wall_options)
+    est = with_thickness(est, wall=wall)
+    return with_thickness(est, bottom=measure_bottom(image, camera, est, bottom_options))
+
+
 def relevel_confidence(confidence: float, old_liquid: str | None, new_liquid: str) -> float:
     """A glass's confidence once its level is replaced: the lift's, with the new level's liquid factor.
 
@@ -144,8 +165,8 @@ def relevel_confidence(confidence: float, old_liquid: str | None, new_liquid: st
 
 
 def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=None, keypoint_options: KeypointOptions | None = None,
-                   lift_options: LiftOptions | None = None, read_bottom: bool = True, bottom_options: BottomOptions | None = None,
-                   refine_level: bool = True) -> GlassEstimate:
+                   lift_options: LiftOptions | None = None, read_thickness: bool = True, wall_options: WallOptions | None = None,
+                   bottom_options: BottomOptions | None = None, refine_level: bool = True) -> GlassEstimate:
     """Size, pose and fill of the glass in ``bbox`` (``[x, y, w, h]``, pixels).
 
     Parameters
@@ -158,11 +179,11 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     keypoint_model : object with ``predict(image, bbox) -> GlassEvidence``, optional
         E.g. `geolevel.glasses.onnx_keypoints.OnnxKeypointModel`; default: `detect_keypoints`.
     keypoint_options, lift_options : optional
-    read_bottom : bool
-        Measure the bottom thickness from the image (`geolevel.glasses.bottom.measure_bottom`,
-        default True) instead of keeping `LiftOptions.bottom`; where its edge is not seen the
-        assumption stays, and ``diagnostics["bottom"]`` says why.
-    bottom_options : BottomOptions, optional
+    read_thickness : bool
+        Measure the wall and the bottom thickness from the image (`geolevel.glasses.thickness`,
+        default True) instead of keeping `LiftOptions.wall` and `LiftOptions.bottom`; where an
+        edge is not seen its assumption stays, and ``diagnostics["wall"]`` / ``["bottom"]`` say why.
+    wall_options, bottom_options : WallOptions, BottomOptions, optional
     refine_level : bool
         Re-estimate the liquid height with the contact-line estimator
         (`geolevel.estimate.estimate_level`) on the lifted glass as a `Container` (default True);
@@ -173,7 +194,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     -------
     GlassEstimate
         Also `NO_GLASS` (no glass-like outline in the box) and `STEMMED`; the timings
-        (``keypoints_ms``, ``lift_ms``, ``bottom_ms``, ``refine_ms``) are in ``diagnostics``.
+        (``keypoints_ms``, ``lift_ms``, ``thickness_ms``, ``refine_ms``) are in ``diagnostics``.
     """
     as_instance("camera", camera, Camera, "geolevel Camera")
     if not isinstance(plane, Plane):
@@ -181,7 +202,8 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     if keypoint_model is not None and not callable(getattr(keypoint_model, "predict", None)):
         raise DTypeError(f"`keypoint_model` must have a predict(image, bbox) method, got {type(keypoint_model).__name__}")
     as_bool("refine_level", refine_level)
-    as_bool("read_bottom", read_bottom)
+    as_bool("read_thickness", read_thickness)
+    wall_options = as_options("wall_options", wall_options, WallOptions)
     bottom_options = as_options("bottom_options", bottom_options, BottomOptions)
     img = as_image("image", image)
     if img.shape[:2] != (camera.height, camera.width):
@@ -199,10 +221,10 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     if not ev.has_keypoint[[0, 2, 3]].all():
         return failure(R.NO_GLASS, "no glass-like outline (two straight sides and a rim) in the region", ev.keypoints)
     est = lift_glass(ev, camera, plane, lift_options)
-    if est.ok and read_bottom:
+    if est.ok and read_thickness:
         tb = time.perf_counter()
-        est = with_bottom(est, measure_bottom(img, camera, est, bottom_options), bottom_options)
-        est.diagnostics["bottom_ms"] = (time.perf_counter() - tb) * 1e3
+        est = measured_thickness(img, camera, est, wall_options, bottom_options)
+        est.diagnostics["thickness_ms"] = (time.perf_counter() - tb) * 1e3
     if est.ok and refine_level:
         est = refine_with_contact_line(image, camera, plane, est, keep_keypoint_level=keypoint_model is not None)
     elif est.ok:

@@ -1,4 +1,4 @@
-"""Tests of geolevel.glasses.bottom: the bottom thickness from the solid base's edge."""
+"""Tests of geolevel.glasses.thickness: the wall from the rim's inner edge, the bottom from the solid base's edge."""
 
 from dataclasses import replace
 
@@ -10,12 +10,12 @@ from geolevel import Camera
 from geolevel.container import frustum
 from geolevel.errors import DTypeError, InputError
 from geolevel.glasses import result as R
-from geolevel.glasses.bottom import BottomOptions, BottomReading, measure_bottom, with_bottom
 from geolevel.glasses.evidence import GlassEvidence
 from geolevel.glasses.lifting import LiftOptions, glass_keypoints, glass_pose, lift_glass
 from geolevel.glasses.model import outline_points
 from geolevel.glasses.pipeline import estimate_glass
 from geolevel.glasses.result import failure
+from geolevel.glasses.thickness import BottomOptions, ThicknessReading, WallOptions, measure_bottom, measure_wall, with_thickness
 from geolevel.pose import Plane
 
 CAM = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, 480)
@@ -31,14 +31,14 @@ AT = (0.0, 0.35)
 NO_MENISCUS = LiftOptions(meniscus=0.0)
 
 
-def _scene(bottom, liquid_h, seed=3, tint=(60, -20, -30), lift=NO_MENISCUS):
+def _scene(bottom, liquid_h, seed=3, tint=(60, -20, -30), lift=NO_MENISCUS, wall=WALL):
     """A glass lifted from its exact outline (bottom assumed), and an image of its liquid over a ``bottom`` base."""
     T = glass_pose(TABLE, *AT)
     xy = glass_keypoints(CAM, T, R0, R1, HEIGHT, bottom + liquid_h)
     rim, base, sides = outline_points(CAM, T, R0, R1, HEIGHT)
     est = lift_glass(GlassEvidence(xy, rim_points=rim, base_points=base, side_points=sides), CAM, TABLE, lift)
     assert est.ok, est.reason
-    glass = frustum("g", bottom_outer_radius=R0, top_outer_radius=R1, height=HEIGHT, wall=WALL, bottom=bottom)
+    glass = frustum("g", bottom_outer_radius=R0, top_outer_radius=R1, height=HEIGHT, wall=wall, bottom=bottom)
     # The liquid's body is tinted down to draw_liquid's lower curve, 0.5 mm above the inner
     # bottom; seen through the wall, that edge reads within 0.2 mm of the bottom itself.
     img = draw_liquid(CAM, glass, T, liquid_h, np.random.default_rng(seed), tint=tint, meniscus=False)
@@ -52,14 +52,14 @@ def test_the_edge_of_a_drawn_base_gives_the_bottom(bottom, tint):
     est, img = _scene(bottom, 0.05, tint=tint)
     reading = measure_bottom(img, CAM, est)
     assert reading.status == R.FITTED, reading.reason
-    assert reading.bottom == pytest.approx(bottom, abs=0.3e-3)
+    assert reading.value == pytest.approx(bottom, abs=0.3e-3)
     assert reading.prominence >= BottomOptions.min_prominence
-    assert reading.thicknesses.shape == reading.scores.shape
-    new = with_bottom(est, reading)
-    assert new.bottom == reading.bottom and new.quantity_status["bottom"] == R.FITTED
+    assert reading.candidates.shape == reading.scores.shape
+    new = with_thickness(est, bottom=reading)
+    assert new.bottom == reading.value and new.quantity_status["bottom"] == R.FITTED
     # The liquid line stays; the level under it is the measured bottom's.
     assert new.contact_height == est.contact_height
-    assert new.liquid_height == pytest.approx(est.contact_height - reading.bottom)
+    assert new.liquid_height == pytest.approx(est.contact_height - reading.value)
     assert new.volume == pytest.approx(new.to_container().volume(new.liquid_height))
     assert new.fill_fraction == pytest.approx(new.liquid_height / new.to_container().max_height())
     assert new.std["bottom"] == BottomOptions.fitted_std
@@ -68,8 +68,8 @@ def test_the_edge_of_a_drawn_base_gives_the_bottom(bottom, tint):
 def test_a_blank_image_keeps_the_assumed_bottom_with_a_reason():
     est, _ = _scene(0.008, 0.05)
     reading = measure_bottom(np.full((480, 640, 3), 128, np.uint8), CAM, est)
-    assert reading.status == R.ASSUMED and reading.bottom is None and reading.reason
-    new = with_bottom(est, reading)
+    assert reading.status == R.ASSUMED and reading.value is None and reading.reason
+    new = with_thickness(est, bottom=reading)
     assert new.bottom == est.bottom and new.liquid_height == est.liquid_height
     assert new.diagnostics["bottom"]["status"] == R.ASSUMED
 
@@ -83,15 +83,15 @@ def test_the_search_stops_below_the_liquid_line():
     # Within the range that is left, the liquid line's own edge is not taken for the bottom.
     est, img = _scene(0.005, 0.010)
     reading = measure_bottom(img, CAM, est)
-    assert reading.thicknesses.max() <= est.contact_height - BottomOptions.liquid_margin + 1e-9
-    assert reading.status == R.FITTED and reading.bottom == pytest.approx(0.005, abs=0.3e-3)
+    assert reading.candidates.max() <= est.contact_height - BottomOptions.liquid_margin + 1e-9
+    assert reading.status == R.FITTED and reading.value == pytest.approx(0.005, abs=0.3e-3)
 
 
 def test_a_failed_estimate_has_nothing_to_measure():
     est = failure(R.NO_GLASS, "none")
     reading = measure_bottom(np.zeros((480, 640, 3), np.uint8), CAM, est)
     assert reading.status == R.ASSUMED and "no_glass" in reading.reason
-    assert with_bottom(est, reading).status == R.NO_GLASS
+    assert with_thickness(est, bottom=reading).status == R.NO_GLASS
 
 
 class _ExactOutline:
@@ -113,11 +113,18 @@ def test_estimate_glass_reads_the_bottom_unless_told_not_to():
     model, lift = _ExactOutline(bottom + liquid_h), LiftOptions(meniscus=0.0)
     on = estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, lift_options=lift, refine_level=False)
     off = estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, lift_options=lift, refine_level=False,
-                         read_bottom=False)
+                         read_thickness=False)
     assert on.quantity_status["bottom"] == R.FITTED and on.bottom == pytest.approx(bottom, abs=0.3e-3)
-    assert on.diagnostics["bottom_ms"] > 0
+    assert on.diagnostics["thickness_ms"] > 0
     assert off.quantity_status["bottom"] == R.ASSUMED and off.bottom == LiftOptions.bottom and "bottom" not in off.diagnostics
     assert on.liquid_height == pytest.approx(off.liquid_height + off.bottom - on.bottom)
+    # A 3 mm wall, its rim's ring in the image too: the wall is measured first, the bottom with it.
+    _, img3 = _scene(bottom, liquid_h, wall=0.003)
+    both = estimate_glass(_rim_ring(on, 0.003, image=img3), CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, lift_options=lift,
+                          refine_level=False)
+    assert both.quantity_status["wall"] == R.FITTED and both.wall == pytest.approx(0.003 / np.sqrt(1 + np.tan(both.taper) ** 2), abs=0.15e-3)
+    assert both.quantity_status["bottom"] == R.FITTED and both.bottom == pytest.approx(bottom, abs=0.3e-3)
+    assert both.volume < on.volume  # a thicker wall than the assumed 2 mm holds less
     with pytest.raises(DTypeError, match="`bottom_options`"):
         estimate_glass(img, CAM, TABLE, [200, 100, 200, 300], keypoint_model=model, bottom_options="thin")
 
@@ -130,8 +137,8 @@ def test_bad_input_names_the_parameter():
         measure_bottom(img, CAM, "glass")
     with pytest.raises(DTypeError, match="`camera`"):
         measure_bottom(img, None, est)
-    with pytest.raises(DTypeError, match="`reading`"):
-        with_bottom(est, 0.008)
+    with pytest.raises(DTypeError, match="`bottom` must be a ThicknessReading"):
+        with_thickness(est, bottom=0.008)
     with pytest.raises(InputError, match="`search_range`"):
         BottomOptions(search_range=(0.01, 0.005))
     with pytest.raises(InputError, match="`search_range`"):
@@ -145,6 +152,76 @@ def test_bad_input_names_the_parameter():
 
 
 def test_a_reading_is_a_value_with_defaults():
-    r = BottomReading(R.ASSUMED, "why")
-    assert not r.fitted and r.bottom is None and r.thicknesses.shape == (0,)
-    assert replace(r, status=R.FITTED, bottom=0.007).fitted
+    r = ThicknessReading(R.ASSUMED, "why")
+    assert not r.fitted and r.value is None and r.candidates.shape == (0,)
+    assert replace(r, status=R.FITTED, value=0.007).fitted
+
+
+def _rim_ring(est, wall_across, seed=5, image=None):
+    """A textured image (or ``image``) with the glass's rim top drawn: the ring from the outer radius in by ``wall_across`` (m)."""
+    import cv2
+
+    from geolevel.transforms import apply
+
+    rng = np.random.default_rng(seed)
+    img = cv2.GaussianBlur(rng.integers(90, 150, size=(480, 640, 3)).astype(np.float32), (0, 0), 2.0) if image is None \
+        else image.astype(np.float32)
+    a = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+
+    def ring(r):
+        # Drawn 8x finer and averaged down: the pixel (x, y) covers the fine pixels around 8x + 3.5.
+        P = np.stack([r * np.cos(a), r * np.sin(a), np.full_like(a, est.height)], axis=1)
+        return np.round((CAM.project(apply(est.camera_from_container, P)) * 8 + 3.5) * 16).astype(np.int32)
+
+    fine = np.zeros((480 * 8, 640 * 8), np.float32)
+    cv2.fillPoly(fine, [ring(est.radius)], 1.0, shift=4)
+    cv2.fillPoly(fine, [ring(est.radius - wall_across)], 0.0, shift=4)
+    mask = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
+    img = img + mask[..., None] * np.float32([70, 70, 70])
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("wall_across, low, high", [(0.0012, 0.0, 0.4e-3), (0.0018, -0.15e-3, 0.15e-3), (0.0025, -0.15e-3, 0.15e-3),
+                                                     (0.004, -0.15e-3, 0.15e-3)])
+def test_the_rim_ring_gives_the_wall(wall_across, low, high):
+    # The ring is seen 1.5 px per mm wide here: at 1.2 mm (1.8 px) its two edges blur together
+    # and the inner one reads up to 0.4 mm further in (WallOptions says so).
+    est, _ = _scene(0.007, 0.05)
+    reading = measure_wall(_rim_ring(est, wall_across), CAM, est)
+    assert reading.status == R.FITTED, reading.reason
+    # Measured across the rim, given normal to the tapered wall (as frustum() takes it).
+    normal = wall_across / np.sqrt(1 + np.tan(est.taper) ** 2)
+    assert normal + low <= reading.value <= normal + high
+    assert reading.std == WallOptions.fitted_std
+    new = with_thickness(est, wall=reading)
+    assert new.wall == reading.value and new.quantity_status["wall"] == R.FITTED and new.bottom == est.bottom
+    # A thinner wall holds more under the same line.
+    assert new.liquid_height == pytest.approx(est.liquid_height)
+    assert (new.volume > est.volume) == (reading.value < est.wall)
+    assert new.capacity == pytest.approx(new.to_container().volume(new.to_container().max_height()))
+
+
+def test_the_wall_stays_assumed_when_the_rim_is_not_seen():
+    est, img = _scene(0.007, 0.05)
+    # The drawn liquid has no rim ring: no edge stands out, or the strongest is the outer one.
+    reading = measure_wall(img, CAM, est)
+    assert reading.status == R.ASSUMED and reading.value is None and reading.reason
+    # From below the rim, its top is not seen at all.
+    from geolevel.transforms import invert, look_at
+
+    low = replace(est, camera_from_container=invert(look_at([0.0, -0.4, 0.05], [0.0, 0.0, 0.05])))
+    reading = measure_wall(img, CAM, low)
+    assert reading.status == R.ASSUMED and "not above the rim" in reading.reason
+
+
+def test_wall_options_are_checked():
+    with pytest.raises(InputError, match="`arc`"):
+        WallOptions(arc=(130.0, 50.0))
+    with pytest.raises(InputError, match="`arc`"):
+        WallOptions(arc=45.0)
+    with pytest.raises(InputError, match="`search_range`"):
+        WallOptions(search_range=(0.004, 0.001))
+    with pytest.raises(InputError, match="`samples`"):
+        WallOptions(samples=4)
+    with pytest.raises(DTypeError, match="`wall` must be a ThicknessReading"):
+        with_thickness(_scene(0.007, 0.05)[0], wall="thin")
