@@ -82,6 +82,32 @@ class LineModel:
     def residuals(self, data) -> np.ndarray:
         return np.abs(np.asarray(data, dtype=np.float64) @ self.normal - self.offset)
 
+    SAMPLE_SIZE = 2
+
+    @classmethod
+    def sample_residuals(cls, data, samples):
+        """Residuals of ``data`` to the lines through each row of point pairs ``samples`` ``(T, 2)``, at once.
+
+        The batched form of ``from_estimate`` on 2 points (the line through both) then
+        ``residuals``; a pair of coinciding points gives no line (its row is inf).
+
+        Examples
+        --------
+        >>> pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+        >>> res, ok = LineModel.sample_residuals(pts, np.array([[0, 1], [0, 0]]))
+        >>> res[0].tolist(), ok.tolist()
+        ([0.0, 0.0, 2.0], [True, False])
+        """
+        p = np.asarray(data, dtype=np.float64)
+        idx = np.asarray(samples, dtype=np.int64).reshape(-1, cls.SAMPLE_SIZE)
+        a, b = p[idx[:, 0]], p[idx[:, 1]]
+        d = b - a
+        length = np.hypot(d[:, 0], d[:, 1])
+        ok = (length > 0) & np.isfinite(length)
+        n = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.where(ok, length, 1.0)[:, None]
+        res = np.abs(p @ n.T - (n * a).sum(axis=1)).T
+        return np.where(ok[:, None], res, np.inf), ok
+
 
 def parabolic_peaks(values, offsets) -> np.ndarray:
     """``(N,)`` sub-sample peak positions of ``(N, K)`` profiles sampled at ``(K,)`` evenly spaced ``offsets``.

@@ -138,7 +138,7 @@ def test_ransac_ellipse_with_outliers_at_known_indices():
     assert np.allclose(model.center, [200.0, 150.0], atol=0.5)
 
 
-@pytest.mark.parametrize("model, k", [(CubicBezierModel, 4), (EllipseModel, 5)])
+@pytest.mark.parametrize("model, k", [(CubicBezierModel, 4), (EllipseModel, 5), (LineModel, 2)])
 def test_batched_sample_residuals_are_the_one_by_one_fits(model, k):
     # Smooth curves with outliers, integer grids with repeats, collinear runs and line pairs:
     # both paths must fail on the same samples and agree elsewhere.
