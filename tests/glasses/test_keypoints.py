@@ -128,3 +128,40 @@ def test_a_bad_axis_point_is_named():
     for bad in ([0.0, 0.0, 0.0], [1.0, np.nan, 1.0], [1.0, 2.0]):
         with pytest.raises(InputError, match="axis_point"):
             detect_keypoints(img, box, axis_point=bad)
+
+
+def test_side_lines_inside_the_rim_move_out_onto_its_tangents():
+    # A wall's band: the side strokes drawn 1.5 mm inside the outline, the rim at it.
+    import cv2
+
+    el, r0, r1, h = 0.5, 0.03, 0.04, 0.11
+    table = Plane([0.0, -math.cos(el), -math.sin(el)], 0.3)
+    T = glass_pose(table, 0.0, 0.42)
+    rim, base, sides = outline_points(CAM, T, r0, r1, h, n=256)
+    _, _, inner = outline_points(CAM, T, r0 - 0.0015, r1 - 0.0015, h, n=256)
+    img = _background("plain")
+    m = len(sides) // 2
+    # Step edges: a bright body between the inset side lines, the rim's ellipse at the outline.
+    body = np.concatenate([inner[:m], inner[m:][::-1]])
+    for poly in (body, rim):
+        cv2.fillPoly(img, [np.round(poly * 16).astype(np.int32)], (200, 200, 200), cv2.LINE_AA, shift=4)
+    pts = np.concatenate([rim, base, sides])
+    (x0, y0), (x1, y1) = np.floor(pts.min(axis=0) + 0.5), np.floor(pts.max(axis=0) + 0.5)
+    box = [x0, y0, x1 - x0 + 1, y1 - y0 + 1]
+
+    def gap_px(ev):
+        """Median distance (px) of the side points to the true silhouette lines, positive inside."""
+        out = []
+        for line in (sides[:m], sides[m:]):
+            d = (line[-1] - line[0]) / np.linalg.norm(line[-1] - line[0])
+            n = np.array([-d[1], d[0]])
+            n = n if (np.array([x0 + x1, y0 + y1]) / 2 - line[0]) @ n > 0 else -n  # towards the axis
+            mine = ev.side_points[np.abs((ev.side_points - line[0]) @ n) < 6]
+            out.append(np.median((mine - line[0]) @ n))
+        return np.array(out)
+
+    axis = CAM.K @ table.normal
+    left_in = gap_px(detect_keypoints(img, box, KeypointOptions(max_side_band_px=0.0), axis_point=axis))
+    moved = gap_px(detect_keypoints(img, box, axis_point=axis))
+    assert np.all(left_in > 1.0), left_in          # the body's edges, 1.5 mm (about 2 px) inside
+    assert np.all(np.abs(moved) < 0.6), moved      # onto the rim's tangents
