@@ -82,8 +82,12 @@ class WallOptions:
     step : float
         Grid step (m), 0.1 mm.
     arc : (float, float)
-        The part of the rim scored, as angles (degrees) from the rim point nearest the camera,
-        on both sides: 50-130, the rim's left and right, where the ring is seen widest.
+        The part of the rim scored, as angles (rad) from the rim point nearest the camera, on
+        both sides: 50-130 degrees, the rim's left and right, where the ring is seen widest.
+    min_elevation : float
+        Lowest angle (rad) of the camera above the rim's plane for the ring to be read, 10
+        degrees: below it the rim's top is a sliver a pixel or two high (on the development
+        glasses, the one wall read from 5-10 degrees was 1.7 mm off; from 15 and more, 0.1 mm).
     min_prominence : float
         Peak score over the profile's lower quartile for the edge to count as seen, 2.5 (set on
         the development glasses, seeds 101, 404, 505, 606).
@@ -97,7 +101,8 @@ class WallOptions:
 
     search_range: tuple = (0.8e-3, 6.0e-3)
     step: float = 0.1e-3
-    arc: tuple = (50.0, 130.0)
+    arc: tuple = (math.radians(50.0), math.radians(130.0))
+    min_elevation: float = math.radians(10.0)
     min_prominence: float = 2.5
     fitted_std: float = 0.3e-3
     blur_px: float = 0.8
@@ -111,10 +116,13 @@ class WallOptions:
         try:
             a0, a1 = (as_scalar("arc", v) for v in self.arc)
         except (TypeError, ValueError):
-            raise InputError(f"`arc` must be a (from, to) pair of degrees, got {self.arc!r}") from None
-        if not 0.0 <= a0 < a1 <= 180.0:
-            raise InputError(f"`arc` must be (from, to) degrees with 0 <= from < to <= 180, got {self.arc!r}")
+            raise InputError(f"`arc` must be a (from, to) pair of angles (rad), got {self.arc!r}") from None
+        if not 0.0 <= a0 < a1 <= math.pi:
+            raise InputError(f"`arc` must be (from, to) radians with 0 <= from < to <= pi, got {self.arc!r}")
         object.__setattr__(self, "arc", (a0, a1))
+        object.__setattr__(self, "min_elevation", as_scalar("min_elevation", self.min_elevation, nonnegative=True))
+        if self.min_elevation >= math.pi / 2:
+            raise InputError(f"`min_elevation` must be below pi/2 (radians), got {self.min_elevation}")
 
 
 @dataclass(frozen=True)
@@ -286,8 +294,12 @@ def measure_wall(image, camera: Camera, estimate: GlassEstimate, options: WallOp
     centre = invert(T)[:3, 3]
     if centre[2] <= estimate.height:
         return ThicknessReading(R.ASSUMED, "the camera is not above the rim: its top is not seen")
+    elevation = math.atan2(centre[2] - estimate.height, math.hypot(centre[0], centre[1]))
+    if elevation < opt.min_elevation:
+        return ThicknessReading(R.ASSUMED, f"the rim is seen {math.degrees(elevation):.1f} degrees from above, "
+                                           f"{math.degrees(opt.min_elevation):g} needed: its top is a sliver")
     toward = math.atan2(centre[1], centre[0])
-    a0, a1 = np.radians(opt.arc)
+    a0, a1 = opt.arc
     half = np.linspace(a0, a1, opt.samples // 2)
     a = toward + np.concatenate([half, -half])
     w = np.arange(opt.search_range[0], opt.search_range[1] + 1e-12, opt.step)

@@ -212,11 +212,17 @@ def test_the_wall_stays_assumed_when_the_rim_is_not_seen():
     low = replace(est, camera_from_container=invert(look_at([0.0, -0.4, 0.05], [0.0, 0.0, 0.05])))
     reading = measure_wall(img, CAM, low)
     assert reading.status == R.ASSUMED and "not above the rim" in reading.reason
+    # Just above it, the top is a sliver: 0.4 m away and 3 cm above (4.3 degrees).
+    grazing = replace(est, camera_from_container=invert(look_at([0.0, -0.4, est.height + 0.03], [0.0, 0.0, est.height])))
+    reading = measure_wall(img, CAM, grazing)
+    assert reading.status == R.ASSUMED and "sliver" in reading.reason
 
 
 def test_wall_options_are_checked():
     with pytest.raises(InputError, match="`arc`"):
-        WallOptions(arc=(130.0, 50.0))
+        WallOptions(arc=(2.0, 1.0))
+    with pytest.raises(InputError, match="`min_elevation`"):
+        WallOptions(min_elevation=2.0)
     with pytest.raises(InputError, match="`arc`"):
         WallOptions(arc=45.0)
     with pytest.raises(InputError, match="`search_range`"):
