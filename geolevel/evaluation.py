@@ -59,9 +59,8 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     if pose not in POSE_SOURCES:
         raise InputError(f"`pose` must be one of {list(POSE_SOURCES)}, got {pose!r}")
     run = EvalRun()
+    total = _preflight(dataset, split, limit)
     if workers == 1:
-        total = sum(1 for _ in dataset.frames(split, load_images=False))
-        total = min(total, limit) if limit is not None else total
         for k, frame in enumerate(dataset.frames(split, load_depth=pose == "estimated")):
             if k >= total:
                 break
@@ -88,6 +87,33 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     run.metrics = summarize(run.instances)
     run.metrics["skipped_no_truth"] = _skipped(dataset, split, limit)
     return run
+
+
+def _preflight(dataset, split, limit=None) -> int:
+    """The number of images to run (the first ``limit``), after checking their files exist.
+
+    Before any estimate, so that a run over a thousand instances does not stop at the last: a
+    missing RGB image (`Dataset.frames` raises) or a missing visibility mask in a scene that has
+    them is a `MissingFileError` naming the first.
+    """
+    n = 0
+    for k, frame in enumerate(dataset.frames(split, load_images=False)):
+        if limit is not None and k >= limit:
+            break
+        n += 1
+        for inst in frame.instances:
+            if inst.truth is not None:
+                _check_visibility_mask(frame, inst.gt_idx)
+    return n
+
+
+def _check_visibility_mask(frame, gt_idx) -> None:
+    """A `MissingFileError` when the scene has visibility masks but not this instance's: scoring it unmasked would change its CL-IoU silently."""
+    path = frame.mask_path("mask_visib", gt_idx)
+    if not path.is_file() and path.parent.is_dir():
+        from .errors import MissingFileError
+
+        raise MissingFileError(f"{path} does not exist (the scene's other instances have visibility masks)")
 
 
 def _skipped(dataset, split, limit=None) -> dict:
@@ -181,13 +207,8 @@ def _scene_records(root, split, scene, options, pose="gt"):
 
 def _record(frame, inst, est, dt):
     t = inst.truth
+    _check_visibility_mask(frame, inst.gt_idx)
     visib = frame.load_mask("mask_visib", inst.gt_idx)
-    if visib is None and frame.mask_path("mask_visib", inst.gt_idx).parent.is_dir():
-        # The scene has visibility masks but not this one's: scoring it unmasked would change its CL-IoU silently.
-        from .errors import MissingFileError
-
-        raise MissingFileError(f"{frame.mask_path('mask_visib', inst.gt_idx)} does not exist (the scene's other instances have "
-                               "visibility masks)")
     gt_line = t.contact_line if t.contact_line is not None else np.zeros((0, 2))
     has_line = len(gt_line) >= 4 and t.height > 0
     iou = None

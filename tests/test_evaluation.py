@@ -85,6 +85,26 @@ def test_a_missing_visibility_mask_is_an_error_not_an_unmasked_score(tmp_path):
     masks[0].unlink()
     with pytest.raises(MissingFileError, match=f"{masks[0].name} does not exist"):
         evaluate(Dataset(root), "val", limit=1)
+    # Found before any image is estimated, with one worker or several.
+    seen = []
+    with pytest.raises(MissingFileError, match=f"{masks[0].name} does not exist"):
+        evaluate(Dataset(root), "val", progress=lambda k, n: seen.append(k))
+    assert seen == []
+    with pytest.raises(MissingFileError, match=f"{masks[0].name} does not exist"):
+        evaluate(Dataset(root), "val", workers=2, progress=lambda k, n: seen.append(k))
+    assert seen == []
+
+
+def test_a_missing_image_stops_the_run_before_it_starts(tmp_path):
+    root = tmp_path / "ds"
+    shutil.copytree(DATA / "models", root / "models")
+    shutil.copytree(DATA / "val" / "000003", root / "val" / "000003")
+    last = sorted((root / "val" / "000003" / "rgb").iterdir())[-1]
+    last.unlink()
+    seen = []
+    with pytest.raises(MissingFileError, match=f"{last.stem}.png, .jpg, .jpeg or .tif does not exist"):
+        evaluate(Dataset(root), "val", workers=2, progress=lambda k, n: seen.append(k))
+    assert seen == []
 
 
 def test_evaluate_checks_its_arguments():
