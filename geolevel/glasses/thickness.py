@@ -227,6 +227,17 @@ def _gradient_across(image, xy, normals, blur_px):
     return np.sqrt((across * across).sum(axis=1)).reshape(xy.shape[:-1])
 
 
+def _profile(image, xy, normals, inside, blur_px, min_points):
+    """``(K,)`` scores of ``K`` candidate curves ``(K, M, 2)``: the mean colour gradient across their points inside the image.
+
+    A candidate with fewer than ``min_points`` points inside (``inside``, ``(K, M)``) scores 0.
+    """
+    pts = np.where(inside[..., None], xy, xy[inside][0])
+    vals = np.where(inside, _gradient_across(image, pts, normals, blur_px), 0.0)
+    counts = inside.sum(axis=1)
+    return np.where(counts >= min_points, vals.sum(axis=1) / np.maximum(counts, 1), 0.0)
+
+
 def _inputs(image, camera, estimate):
     as_instance("camera", camera, Camera, "geolevel Camera")
     as_instance("estimate", estimate, GlassEstimate, "GlassEstimate")
@@ -315,10 +326,7 @@ def measure_wall(image, camera: Camera, estimate: GlassEstimate, options: WallOp
     inside = _in_image(camera, xy)
     if not inside.any():
         return ThicknessReading(R.ASSUMED, "the rim is outside the image")
-    pts = np.where(inside[..., None], xy, xy[inside][0])
-    vals = np.where(inside, _gradient_across(img, pts, normals, opt.blur_px), 0.0)
-    counts = inside.sum(axis=1)
-    scores = np.where(counts >= opt.samples // 4, vals.sum(axis=1) / np.maximum(counts, 1), 0.0)
+    scores = _profile(img, xy, normals, inside, opt.blur_px, opt.samples // 4)
     got = _peak("rim's inner", w, scores, opt.min_prominence, opt.step, "the rim's inner edge")
     if not got.fitted:
         return got
@@ -373,10 +381,7 @@ def measure_bottom(image, camera: Camera, estimate: GlassEstimate, options: Bott
     inside = curves.front & _in_image(camera, curves.xy) & (np.abs(curves.normals[..., 1]) >= ARC_MIN_NORMAL_Y)
     if not inside.any():
         return ThicknessReading(R.ASSUMED, "the inner bottom's front arc is outside the image")
-    pts = np.where(inside[..., None], curves.xy, curves.xy[inside][0])
-    vals = np.where(inside, _gradient_across(img, pts, curves.normals, opt.blur_px), 0.0)
-    counts = inside.sum(axis=1)
-    scores = np.where(counts >= opt.min_points, vals.sum(axis=1) / np.maximum(counts, 1), 0.0)
+    scores = _profile(img, curves.xy, curves.normals, inside, opt.blur_px, opt.min_points)
     got = _peak("inner bottom", b, scores, opt.min_prominence, opt.step, "the solid base's edge seen through the wall")
     return replace(got, std=opt.fitted_std) if got.fitted else got
 
