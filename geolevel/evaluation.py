@@ -58,6 +58,8 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
     limit = None if limit is None else as_int("limit", limit, minimum=0)
     if pose not in POSE_SOURCES:
         raise InputError(f"`pose` must be one of {list(POSE_SOURCES)}, got {pose!r}")
+    if limit is not None and workers > 1:
+        raise InputError("`limit` works with workers=1 only")
     run = EvalRun()
     total = _preflight(dataset, split, limit)
     if workers == 1:
@@ -68,8 +70,6 @@ def evaluate(dataset, split: str, options: EstimatorOptions | None = None, *, pr
             if progress is not None:
                 progress(k + 1, total)
     else:
-        if limit is not None:
-            raise InputError("`limit` works with workers=1 only")
         import concurrent.futures as cf
         import multiprocessing as mp
 

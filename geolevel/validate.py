@@ -219,6 +219,23 @@ def as_image(name: str, value) -> np.ndarray:
     return value
 
 
+
+def as_camera_image(name: str, value, camera) -> np.ndarray:
+    """`as_image`, and its size must be ``camera``'s (``width`` x ``height``): pixels are read with its intrinsics.
+
+    Examples
+    --------
+    >>> from geolevel import Camera
+    >>> as_camera_image("image", np.zeros((3, 4), np.uint8), Camera.from_intrinsics(1, 1, 0, 0, 5, 3))
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `image` is 4x3, the camera is 5x3
+    """
+    img = as_image(name, value)
+    if img.shape[:2] != (camera.height, camera.width):
+        raise InputError(f"`{name}` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    return img
+
 def unit_float(image: np.ndarray) -> np.ndarray:
     """An image of `as_image`'s dtypes as float32 in [0, 1]: uint8 / 255, uint16 / 65535, floats as they are.
 

@@ -24,12 +24,12 @@ import numpy as np
 
 from ..camera import Camera
 from ..container import Container
-from ..errors import DTypeError, InputError
+from ..errors import DTypeError
 from ..estimate.evidence import evidence
 from ..estimate.regions import region
 from ..fitting import CubicBezierModel, LineModel, ransac
 from ..transforms import as_rigid
-from ..validate import as_image, as_instance, as_items, as_points, as_scalar
+from ..validate import as_camera_image, as_instance, as_items, as_points, as_scalar
 
 #: RANSAC inlier distance (px) of the edge points.
 EDGE_INLIER_PX = 2.0
@@ -76,9 +76,7 @@ def strongest_edge_line(image, camera, container, camera_from_container, occlude
     """
     as_instance("camera", camera, Camera, "geolevel Camera")
     as_instance("container", container, Container, "geolevel Container")
-    img = as_image("image", image)
-    if img.shape[:2] != (camera.height, camera.width):
-        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    img = as_camera_image("image", image, camera)
     camera_from_container = as_rigid("camera_from_container", camera_from_container)
     occluders = [as_points(f"occluders[{i}]", o, 2)
                  for i, o in enumerate(as_items("occluders", occluders, "(M, 2) outline arrays", array_ndim=(3,)))]

@@ -29,7 +29,7 @@ from ..physics import wall_ior
 from ..projection import through_wall
 from ..tolerances import MIN_DEPTH_M, NORM_EPS
 from ..transforms import apply, as_rigid, invert
-from ..validate import as_bool, as_direction, as_image, as_instance, as_options, as_points, as_scalar
+from ..validate import as_bool, as_camera_image, as_direction, as_image, as_instance, as_options, as_points, as_scalar
 from . import result as R
 from .background import BesideIndex, background_check, beside_index, inside_delta_e, no_line_hint
 from .evidence import evidence, oriented_response
@@ -59,9 +59,7 @@ _MIN_SNR = 3.0
 
 
 def _check_image(image, camera):
-    img = as_image("image", image)
-    if img.shape[:2] != (camera.height, camera.width):
-        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    img = as_camera_image("image", image, camera)
     return img
 
 

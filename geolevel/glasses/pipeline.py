@@ -20,7 +20,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import DTypeError, InputError
 from ..pose.plane import Plane
-from ..validate import as_bool, as_image, as_instance, as_options
+from ..validate import as_bool, as_camera_image, as_instance, as_options
 from . import result as R
 from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
@@ -114,7 +114,7 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     how = "measured" if est.quantity_status.get("bottom") == R.FITTED else "assumed"
     qr["liquid"] = f"contact-line estimator on the lifted glass (confidence {lv.confidence:.2f}); bottom {est.bottom * 1e3:.3g} mm {how}"
     conf = relevel_confidence(est.confidence, est.quantity_status.get("liquid"), qs["liquid"])
-    # The volume's std from the geometry and the assumed bottom; the contact line's own error
+    # The volume's std from the geometry and the bottom's; the contact line's own error
     # has no per-reading estimate (its confidence says how sure it is), so it is not in it.
     std = {k: v for k, v in est.std.items() if k != "contact_height"}
     std["volume"] = R.volume_std(est.radius, est.height, est.taper, est.wall, est.bottom, float(lv.height), est.std,
@@ -123,23 +123,44 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
                    keypoints=kp, std=std, quantity_status=qs, quantity_reason=qr, diagnostics=diag)
 
 
-def measured_thickness(image, camera: Camera, est: GlassEstimate, wall_options: WallOptions | None = None,
+def measured_thickness(image, camera: Camera, plane: Plane, evidence: GlassEvidence, est: GlassEstimate,
+                       lift_options: LiftOptions | None = None, wall_options: WallOptions | None = None,
                        bottom_options: BottomOptions | None = None) -> GlassEstimate:
-    """The estimate with the wall, then the bottom (which uses the wall), measured where the image shows them.
+    """The lifted glass ``est`` with its wall, then its bottom (which uses the wall), measured where the image shows them.
 
-    `geolevel.glasses.thickness.measure_wall` and `~geolevel.glasses.thickness.measure_bottom`
-    put together by `~geolevel.glasses.thickness.with_thickness`; what is not seen stays assumed.
+    `geolevel.glasses.thickness.measure_wall` first; a measured wall is lifted again from the
+    same ``evidence`` (`lift_glass` with that wall: the outline's fit is the same, the contact
+    height is solved against the measured inner radius), then
+    `~geolevel.glasses.thickness.measure_bottom`, both put in by
+    `~geolevel.glasses.thickness.with_thickness`. What is not seen stays assumed.
 
     Examples
     --------
     >>> from geolevel.glasses.result import failure
     >>> cam = Camera.from_intrinsics(300, 300, 79.5, 59.5, 160, 120)
-    >>> measured_thickness(np.zeros((120, 160, 3), np.uint8), cam, failure("no_glass", "none")).status
+    >>> no = failure("no_glass", "none")
+    >>> measured_thickness(np.zeros((120, 160, 3), np.uint8), cam, Plane([0, -1, 0], 0.2), GlassEvidence(no.keypoints), no).status
     'no_glass'
     """
+    from dataclasses import replace
+
     from .thickness import measure_bottom, measure_wall, with_thickness
 
+    if not est.ok:
+        return est
     wall = measure_wall(image, camera, est, wall_options)
+    if wall.fitted:
+        opt = as_options("lift_options", lift_options, LiftOptions)
+        try:
+            again = lift_glass(evidence, camera, plane, replace(opt, wall=wall.value))
+            why = again.reason
+        except InputError as err:  # a wall the options refuse
+            again, why = None, str(err)
+        if again is not None and again.ok:
+            est = replace(again, diagnostics={**again.diagnostics, "lift_ms": est.diagnostics.get("lift_ms")})
+        else:
+            wall = replace(wall, status=R.ASSUMED, value=None, std=None,
+                           reason=f"{wall.value * 1e3:.2f} mm seen, not applied: the glass does not lift with it ({why})")
     est = with_thickness(est, wall=wall)
     return with_thickness(est, bottom=measure_bottom(image, camera, est, bottom_options))
 
@@ -205,10 +226,8 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     as_bool("read_thickness", read_thickness)
     wall_options = as_options("wall_options", wall_options, WallOptions)
     bottom_options = as_options("bottom_options", bottom_options, BottomOptions)
-    img = as_image("image", image)
-    if img.shape[:2] != (camera.height, camera.width):
-        # The lift unprojects the keypoints with this camera: another image size puts every ray off.
-        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    # The lift unprojects the keypoints with this camera: another image size puts every ray off.
+    img = as_camera_image("image", image, camera)
     t0 = time.perf_counter()
     # The glass stands on the plane: its axis's vanishing point is the plane normal's.
     ev = keypoint_model.predict(image, bbox) if keypoint_model is not None else \
@@ -223,7 +242,7 @@ def estimate_glass(image, camera: Camera, plane: Plane, bbox, *, keypoint_model=
     est = lift_glass(ev, camera, plane, lift_options)
     if est.ok and read_thickness:
         tb = time.perf_counter()
-        est = measured_thickness(img, camera, est, wall_options, bottom_options)
+        est = measured_thickness(img, camera, plane, ev, est, lift_options, wall_options, bottom_options)
         est.diagnostics["thickness_ms"] = (time.perf_counter() - tb) * 1e3
     if est.ok and refine_level:
         est = refine_with_contact_line(image, camera, plane, est, keep_keypoint_level=keypoint_model is not None)

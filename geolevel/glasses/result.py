@@ -23,7 +23,7 @@ NO_CONVERGENCE = "no_convergence"
 #: Statuses of one quantity of an ok estimate.
 FITTED = "fitted"            # determined by the evidence
 PRIOR = "prior"              # not identifiable from the evidence: held near a stated prior
-ASSUMED = "assumed"          # not observable at all: an option's value (wall, bottom)
+ASSUMED = "assumed"          # not measured: an option's value (wall, bottom, when their edges do not show)
 NOT_SEEN = "not_seen"        # no evidence of it in the image (the liquid line)
 WEAK = "weak"                # fitted, but its standard deviation is large
 
@@ -45,7 +45,8 @@ class GlassEstimate:
     taper : float or None
         Wall angle to the axis (rad), positive when the glass widens upward.
     wall, bottom : float
-        Wall and bottom thickness (m) assumed (images show the outer surface only).
+        Wall and bottom thickness (m): the lift's assumptions (`LiftOptions`), or measured from
+        the image (`geolevel.glasses.thickness`); ``quantity_status`` says which.
     contact_height : float or None
         Height (m) of the visible liquid line above the outer bottom.
     liquid_height : float or None
@@ -62,7 +63,7 @@ class GlassEstimate:
         The keypoints the fit was given (NaN rows missing).
     std : dict of str to float
         One-sigma uncertainties from the fit's Jacobian (``radius``, ``height``, ``taper``,
-        ``x``, ``y`` in m/rad; ``contact_height``); ``bottom``, the assumed bottom's spread
+        ``x``, ``y`` in m/rad; ``contact_height``); ``bottom``, the bottom's spread (assumed or measured)
         (`LiftOptions.bottom_std`); ``volume`` (m^3) when there is one (`liquid_volume_std`).
     quantity_status : dict of str to str
         Per quantity: `FITTED`, `WEAK`, `PRIOR`, `ASSUMED` or `NOT_SEEN`, with
@@ -101,7 +102,7 @@ class GlassEstimate:
         return self.status == OK
 
     def to_container(self, name: str = "unknown-glass"):
-        """The glass as a frustum `Container` (with the assumed wall and bottom), or None if not ok.
+        """The glass as a frustum `Container` (with its wall and bottom, assumed or measured), or None if not ok.
 
         The contact-line estimator (`geolevel.estimate.estimate_level`) can refine its level::
 
@@ -160,8 +161,8 @@ def liquid_volume_std(est: GlassEstimate, bottom_std: float, level_std: float = 
     """Standard deviation (m^3) of an estimate's liquid volume, from its geometry, bottom and level.
 
     First-order propagation (`volume_std`) of the fitted rim radius, height and taper with
-    their correlations (``est.std``, ``est.diagnostics["correlation"]``), the assumed bottom
-    thickness (``bottom_std``, m) and the seen level's height (``level_std``, m). NaN when there
+    their correlations (``est.std``, ``est.diagnostics["correlation"]``), the bottom
+    thickness (``bottom_std``, m; assumed or measured) and the seen level's height (``level_std``, m). NaN when there
     is no volume; inf when an input's std is.
 
     Examples
@@ -182,8 +183,8 @@ def volume_std(r1, h, taper, wall, bottom, liquid_height, std, correlation, bott
 
     The liquid line is what is seen, at ``bottom + liquid_height`` above the outer bottom: a
     thicker bottom leaves less liquid below the same line (``-A(bottom)`` per metre). The wall
-    is left out: assumed too, its error changes the volume by the inner perimeter times it
-    times the height, a few percent at most.
+    is left out (``std["wall"]`` is not read): measured, it is 0.1-0.2 mm off; assumed, up to
+    1.5 mm, which changes the volume by twice its share of the inner radius (4-8 %).
     """
     p = [r1, h, taper, bottom, bottom + liquid_height]
     sd = np.array([std.get("radius", 0.0), std.get("height", 0.0), std.get("taper", 0.0), bottom_std, level_std])

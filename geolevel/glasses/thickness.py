@@ -6,9 +6,10 @@ off is 6 % of a 35 mm glass's volume), the bottom one for one through the liquid
 leave an edge in the image, at a place the lifted glass fixes up to the one thickness:
 
 ``measure_wall``
-    The rim's top is a ring from the outer radius in to ``r1 - wall``; seen from above, its
-    inner edge is a circle at the rim's height, clearest at the rim's left and right where the
-    ring is seen widest. Candidate walls are scored by the gradient across that circle there.
+    The rim's top is a ring from the outer radius in by the wall (measured across the rim:
+    ``wall sqrt(1 + tan^2 taper)`` for a tapered glass); seen from above, its inner edge is a
+    circle at the rim's height, clearest at the rim's left and right where the ring is seen
+    widest. Candidate walls are scored by the gradient across that circle there.
 ``measure_bottom``
     A glass stands on a solid base; seen through the front wall, rays above the inner bottom's
     circle cross into the cavity, rays below it run inside the base, and the image changes
@@ -45,7 +46,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..fitting import parabolic_peaks
-from ..validate import as_image, as_instance, as_int, as_options, as_scalar
+from ..validate import as_camera_image, as_instance, as_int, as_options, as_scalar
 from . import result as R
 from .lifting import liquid_from_contact
 from .result import GlassEstimate
@@ -53,6 +54,12 @@ from .result import GlassEstimate
 #: Smallest vertical component of an inner-bottom arc point's image normal for it to be scored
 #: (cos 45 degrees): the arc's middle, not its ends along the silhouette.
 ARC_MIN_NORMAL_Y = math.cos(math.radians(45.0))
+#: Most points a wall search scores per candidate (`WallOptions.samples`), and most candidates
+#: a search holds (its range over its step): beyond them a search only costs time.
+MAX_SAMPLES = 4096
+MAX_CANDIDATES = 2000
+#: Fewest candidates with points in the image for a profile to have a peak to speak of.
+MIN_PROFILE = 5
 #: Bottom (m) of the reference frustum whose liquid heights place the candidate inner bottoms:
 #: below every candidate, above the outer bottom.
 _REFERENCE_BOTTOM = 0.5e-3
@@ -66,6 +73,12 @@ def _range(name, value, lowest):
     if not lowest < lo < hi:
         raise InputError(f"`{name}` must be (low, high) with {lowest:g} < low < high (m), got {value!r}")
     return lo, hi
+
+
+def _check_count(search_range, step):
+    n = (search_range[1] - search_range[0]) / step
+    if n > MAX_CANDIDATES:
+        raise InputError(f"`step` {step:g} m cuts `search_range` {search_range} into {n:.0f} candidates, more than {MAX_CANDIDATES}")
 
 
 @dataclass(frozen=True)
@@ -96,7 +109,7 @@ class WallOptions:
     blur_px : float
         Gaussian blur (px) before the gradient, 0.8: the ring is a few pixels wide.
     samples : int
-        Points on the scored part of the rim circle, 96.
+        Points on the scored part of the rim circle, 96, half on each side (8-4096).
     """
 
     search_range: tuple = (0.8e-3, 6.0e-3)
@@ -112,7 +125,10 @@ class WallOptions:
         for name in ("step", "min_prominence", "fitted_std", "blur_px"):
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
         object.__setattr__(self, "samples", as_int("samples", self.samples, minimum=8))
+        if self.samples > MAX_SAMPLES:
+            raise InputError(f"`samples` must be at most {MAX_SAMPLES}, got {self.samples}")
         object.__setattr__(self, "search_range", _range("search_range", self.search_range, 0.0))
+        _check_count(self.search_range, self.step)
         try:
             a0, a1 = (as_scalar("arc", v) for v in self.arc)
         except (TypeError, ValueError):
@@ -168,6 +184,7 @@ class BottomOptions:
         object.__setattr__(self, "liquid_margin", as_scalar("liquid_margin", self.liquid_margin, nonnegative=True))
         object.__setattr__(self, "min_points", as_int("min_points", self.min_points, minimum=3))
         object.__setattr__(self, "search_range", _range("search_range", self.search_range, _REFERENCE_BOTTOM))
+        _check_count(self.search_range, self.step)
 
 
 @dataclass(frozen=True)
@@ -178,7 +195,9 @@ class ThicknessReading:
     ----------
     status : str
         `geolevel.glasses.result.FITTED` (the edge was seen) or `ASSUMED` (it was not: the
-        estimate's value stays), with ``reason``.
+        estimate's value stays).
+    reason : str
+        What was seen, or why nothing was.
     value : float or None
         The thickness (m) when fitted: the wall normal to itself (as `geolevel.container.frustum`
         takes it), the bottom along the axis.
@@ -218,59 +237,95 @@ def _gradient_across(image, xy, normals, blur_px):
     x1, y1 = min(W, int(np.ceil(pts[:, 0].max())) + pad + 1), min(H, int(np.ceil(pts[:, 1].max())) + pad + 1)
     crop = cv2.GaussianBlur(image[y0:y1, x0:x1].astype(np.float32), (0, 0), blur_px)
     gx, gy = cv2.Sobel(crop, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(crop, cv2.CV_32F, 0, 1, ksize=3)
-    mx = (pts[:, 0] - x0).astype(np.float32).reshape(1, -1)
-    my = (pts[:, 1] - y0).astype(np.float32).reshape(1, -1)
-    sx = cv2.remap(gx, mx, my, cv2.INTER_LINEAR).reshape(len(pts), -1)
-    sy = cv2.remap(gy, mx, my, cv2.INTER_LINEAR).reshape(len(pts), -1)
+    # remap takes maps of fewer than 32767 columns: lay the points out 1024 to a row.
+    n_pts = len(pts)
+    cols = min(n_pts, 1024)
+    rows = -(-n_pts // cols)
+    mx = np.zeros(rows * cols, np.float32)
+    my = np.zeros(rows * cols, np.float32)
+    mx[:n_pts], my[:n_pts] = pts[:, 0] - x0, pts[:, 1] - y0
+    sx = cv2.remap(gx, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR).reshape(rows * cols, -1)[:n_pts]
+    sy = cv2.remap(gy, mx.reshape(rows, cols), my.reshape(rows, cols), cv2.INTER_LINEAR).reshape(rows * cols, -1)[:n_pts]
     n = normals.reshape(-1, 2)
     across = sx * n[:, :1] + sy * n[:, 1:]
     return np.sqrt((across * across).sum(axis=1)).reshape(xy.shape[:-1])
 
 
 def _profile(image, xy, normals, inside, blur_px, min_points):
-    """``(K,)`` scores of ``K`` candidate curves ``(K, M, 2)``: the mean colour gradient across their points inside the image.
+    """Scores ``(K,)`` of ``K`` candidate curves ``(K, M, 2)`` and which have ``min_points`` points inside the image.
 
-    A candidate with fewer than ``min_points`` points inside (``inside``, ``(K, M)``) scores 0.
+    A score is the mean colour gradient across the candidate's points inside (``inside``,
+    ``(K, M)``); a candidate with fewer has none (0, and False in the second array).
     """
     pts = np.where(inside[..., None], xy, xy[inside][0])
     vals = np.where(inside, _gradient_across(image, pts, normals, blur_px), 0.0)
     counts = inside.sum(axis=1)
-    return np.where(counts >= min_points, vals.sum(axis=1) / np.maximum(counts, 1), 0.0)
+    valid = counts >= min_points
+    return np.where(valid, vals.sum(axis=1) / np.maximum(counts, 1), 0.0), valid
 
 
 def _inputs(image, camera, estimate):
+    """The validated image; an ok ``estimate`` must hold a finite glass (a pose, positive sizes)."""
     as_instance("camera", camera, Camera, "geolevel Camera")
     as_instance("estimate", estimate, GlassEstimate, "GlassEstimate")
-    img = as_image("image", image)
-    if img.shape[:2] != (camera.height, camera.width):
-        raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+    img = as_camera_image("image", image, camera)
+    if estimate.ok:
+        for name in ("radius", "bottom_radius", "height", "wall"):
+            v = getattr(estimate, name)
+            if v is None or not math.isfinite(v) or v <= 0:
+                raise InputError(f"`estimate.{name}` must be a positive number of metres, got {v!r}")
+        for name in ("taper", "bottom"):
+            v = getattr(estimate, name)
+            if v is None or not math.isfinite(v):
+                raise InputError(f"`estimate.{name}` must be finite, got {v!r}")
+        if estimate.contact_height is not None and not math.isfinite(estimate.contact_height):
+            raise InputError(f"`estimate.contact_height` must be finite or None, got {estimate.contact_height!r}")
+        T = estimate.camera_from_container
+        if T is None or np.shape(T) != (4, 4) or not np.all(np.isfinite(T)):
+            raise InputError("`estimate.camera_from_container` must be a finite (4, 4) pose")
     return img
 
 
 def _in_image(camera, xy):
-    return np.isfinite(xy).all(axis=-1) & (xy[..., 0] >= 0) & (xy[..., 0] <= camera.width - 1) \
-        & (xy[..., 1] >= 0) & (xy[..., 1] <= camera.height - 1)
+    """``(...)`` bool for ``(..., 2)`` points: within the pixel centres' span, where bilinear sampling has four neighbours."""
+    return camera.in_image(xy.reshape(-1, 2), margin=0.5).reshape(xy.shape[:-1])
 
 
-def _peak(what, candidates, scores, min_prominence, step, seen):
-    """The reading from a profile: its refined peak, or why there is none."""
+def _peak(what, candidates, scores, valid, min_prominence, step, seen):
+    """The reading from a profile: its refined peak, or why there is none.
+
+    Only the longest run of candidates with enough points in the image (``valid``) counts: a
+    candidate without points has no score, and zeros in the profile would make any peak stand out.
+    """
+    runs, start = [], None
+    for k, ok in enumerate(list(valid) + [False]):
+        if ok and start is None:
+            start = k
+        elif not ok and start is not None:
+            runs.append((start, k))
+            start = None
+    lo, hi = max(runs, key=lambda r: r[1] - r[0]) if runs else (0, 0)
+    if hi - lo < MIN_PROFILE:
+        return ThicknessReading(R.ASSUMED, f"fewer than {MIN_PROFILE} {what} candidates have enough points in the image",
+                                candidates=candidates, scores=scores)
     profile = dict(candidates=candidates, scores=scores)
-    k = int(np.argmax(scores))
-    if scores[k] <= 0:
-        return ThicknessReading(R.ASSUMED, f"no {what} candidate has enough points in the image", **profile)
+    c, v = candidates[lo:hi], scores[lo:hi]
+    k = int(np.argmax(v))
     # Over the profile's lower quartile: the background's level, whether the search is long or
     # short next to the peak's width (an edge answers over +-2 px of its position).
-    low = float(np.quantile(scores, 0.25))
-    prominence = float(scores[k] / low) if low > 0 else math.inf
+    low = float(np.quantile(v, 0.25))
+    prominence = float(v[k] / low) if low > 0 else math.inf if v[k] > 0 else float("nan")
     profile["prominence"] = prominence
-    if k == 0 or k == len(candidates) - 1:
-        return ThicknessReading(R.ASSUMED, f"the strongest edge is at the end of the search ({candidates[k] * 1e3:.2f} mm): "
+    if not v[k] > 0:
+        return ThicknessReading(R.ASSUMED, f"no gradient across any {what} candidate", **profile)
+    if k == 0 or k == len(c) - 1:
+        return ThicknessReading(R.ASSUMED, f"the strongest edge is at the end of the search ({c[k] * 1e3:.2f} mm): "
                                            f"no {what} inside it", **profile)
     if not prominence >= min_prominence:
-        return ThicknessReading(R.ASSUMED, f"no {what} edge stands out (peak {prominence:.2f} times the lower quartile, "
+        return ThicknessReading(R.ASSUMED, f"no {what} stands out (peak {prominence:.2f} times the lower quartile, "
                                            f"{min_prominence:g} needed)", **profile)
-    sub = float(parabolic_peaks(scores[k - 1:k + 2][None], np.array([-1.0, 0.0, 1.0]))[0])
-    return ThicknessReading(R.FITTED, f"{seen} (peak {prominence:.2f} times the lower quartile)", value=float(candidates[k] + sub * step),
+    sub = float(parabolic_peaks(v[k - 1:k + 2][None], np.array([-1.0, 0.0, 1.0]))[0])
+    return ThicknessReading(R.FITTED, f"{seen} (peak {prominence:.2f} times the lower quartile)", value=float(c[k] + sub * step),
                             **profile)
 
 
@@ -326,8 +381,8 @@ def measure_wall(image, camera: Camera, estimate: GlassEstimate, options: WallOp
     inside = _in_image(camera, xy)
     if not inside.any():
         return ThicknessReading(R.ASSUMED, "the rim is outside the image")
-    scores = _profile(img, xy, normals, inside, opt.blur_px, opt.samples // 4)
-    got = _peak("rim's inner", w, scores, opt.min_prominence, opt.step, "the rim's inner edge")
+    scores, valid = _profile(img, xy, normals, inside, opt.blur_px, opt.samples // 4)
+    got = _peak("rim's inner edge", w, scores, valid, opt.min_prominence, opt.step, "the rim's inner edge")
     if not got.fitted:
         return got
     # Across the rim (horizontal) to normal to the wall, as the frustum takes it.
@@ -369,9 +424,12 @@ def measure_bottom(image, camera: Camera, estimate: GlassEstimate, options: Bott
     if estimate.contact_height is not None:
         hi = min(hi, estimate.contact_height - opt.liquid_margin)
     b = np.arange(lo, hi + 1e-12, opt.step)
-    if len(b) < 3:
-        return ThicknessReading(R.ASSUMED, f"the liquid line ({(estimate.contact_height or 0.0) * 1e3:.1f} mm up) leaves no room "
-                                           f"to search the bottom in {opt.search_range[0] * 1e3:g}-{opt.search_range[1] * 1e3:g} mm")
+    if len(b) < MIN_PROFILE:
+        what = (f"the liquid line ({estimate.contact_height * 1e3:.1f} mm up)" if estimate.contact_height is not None
+                and estimate.contact_height - opt.liquid_margin < min(opt.search_range[1], estimate.height - opt.liquid_margin)
+                else f"the glass ({estimate.height * 1e3:.1f} mm high)")
+        return ThicknessReading(R.ASSUMED, f"{what} leaves fewer than {MIN_PROFILE} steps of {opt.step * 1e3:g} mm to search "
+                                           f"the bottom in {opt.search_range[0] * 1e3:g}-{opt.search_range[1] * 1e3:g} mm")
     ref = frustum("glass-bottom-search", bottom_outer_radius=estimate.bottom_radius, top_outer_radius=estimate.radius,
                   height=estimate.height, wall=estimate.wall, bottom=_REFERENCE_BOTTOM)
     curves = project_curves(camera, estimate.camera_from_container, ref, b - _REFERENCE_BOTTOM, np.array([0.0, 0.0, 1.0]),
@@ -381,8 +439,8 @@ def measure_bottom(image, camera: Camera, estimate: GlassEstimate, options: Bott
     inside = curves.front & _in_image(camera, curves.xy) & (np.abs(curves.normals[..., 1]) >= ARC_MIN_NORMAL_Y)
     if not inside.any():
         return ThicknessReading(R.ASSUMED, "the inner bottom's front arc is outside the image")
-    scores = _profile(img, curves.xy, curves.normals, inside, opt.blur_px, opt.min_points)
-    got = _peak("inner bottom", b, scores, opt.min_prominence, opt.step, "the solid base's edge seen through the wall")
+    scores, valid = _profile(img, curves.xy, curves.normals, inside, opt.blur_px, opt.min_points)
+    got = _peak("inner bottom", b, scores, valid, opt.min_prominence, opt.step, "the solid base's edge seen through the wall")
     return replace(got, std=opt.fitted_std) if got.fitted else got
 
 
@@ -392,8 +450,11 @@ def with_thickness(estimate: GlassEstimate, *, wall: ThicknessReading | None = N
 
     The liquid line stays where it was seen (``contact_height``); the flat level under it is
     taken anew from the measured inner bottom (`geolevel.glasses.lifting.liquid_from_contact`,
-    with the meniscus the lift used), the volume from the measured inner radius. A reading that
-    is not fitted leaves its assumption; every reading's status and reason go into
+    with the meniscus the lift used, ``diagnostics["meniscus"]``, else `LiftOptions.meniscus`),
+    the volume from the measured inner radius. A lift's contact height was solved against its
+    wall: measure the wall first and lift again with it (`geolevel.glasses.pipeline.measured_thickness`
+    does). A reading that is not fitted leaves its assumption, and so does one the glass cannot
+    hold (a wall as thick as its base's radius); every reading's status and reason go into
     ``diagnostics["wall"]`` / ``diagnostics["bottom"]``.
 
     Examples
@@ -404,11 +465,17 @@ def with_thickness(estimate: GlassEstimate, *, wall: ThicknessReading | None = N
     >>> round(new.liquid_height * 1e3, 3), new.quantity_status["bottom"], new.wall
     (41.0, 'fitted', 0.002)
     """
+    from ..errors import GeometryError
+    from .lifting import LiftOptions
+
     as_instance("estimate", estimate, GlassEstimate, "GlassEstimate")
     readings = {"wall": wall, "bottom": bottom}
     for name, r in readings.items():
-        if r is not None:
-            as_instance(name, r, ThicknessReading, "ThicknessReading")
+        if r is None:
+            continue
+        as_instance(name, r, ThicknessReading, "ThicknessReading")
+        if r.fitted and (r.value is None or not math.isfinite(r.value) or r.value <= 0 or r.std is None or not r.std >= 0):
+            raise InputError(f"`{name}` is fitted but its value ({r.value!r}) or std ({r.std!r}) is not a positive length")
     diag = dict(estimate.diagnostics)
     for name, r in readings.items():
         if r is not None:
@@ -416,19 +483,32 @@ def with_thickness(estimate: GlassEstimate, *, wall: ThicknessReading | None = N
     fitted = {name: r for name, r in readings.items() if r is not None and r.fitted}
     if not estimate.ok or not fitted:
         return replace(estimate, diagnostics=diag)
+    new = replace(estimate, **{name: r.value for name, r in fitted.items()})
+    try:
+        container = new.to_container()
+    except GeometryError as err:
+        for name in fitted:
+            diag[name] = {"status": R.ASSUMED, "reason": f"not applied, the fitted glass cannot hold it: {err}",
+                          "prominence": fitted[name].prominence}
+        return replace(estimate, diagnostics=diag)
     qs, qr, std = dict(estimate.quantity_status), dict(estimate.quantity_reason), dict(estimate.std)
     for name, r in fitted.items():
         qs[name], qr[name] = R.FITTED, f"{r.value * 1e3:.2f} mm: {r.reason}"
         std[name] = r.std
-    new = replace(estimate, quantity_status=qs, quantity_reason=qr, std=std, diagnostics=diag,
-                  **{name: r.value for name, r in fitted.items()})
-    container = new.to_container()
     hmax = container.max_height()
     liquid_h = volume = fill = None
     if estimate.contact_height is not None:
-        liquid_h = liquid_from_contact(estimate.contact_height, new.bottom, float(diag.get("meniscus", 0.0)), hmax)
+        meniscus = float(diag.get("meniscus", LiftOptions.meniscus))
+        liquid_h = liquid_from_contact(estimate.contact_height, new.bottom, meniscus, hmax)
         volume = container.volume(liquid_h)
         fill = liquid_h / hmax
-        std["volume"] = R.volume_std(new.radius, new.height, new.taper, new.wall, new.bottom, liquid_h, std,
-                                     diag.get("correlation", {}), std.get("bottom", 0.0), std.get("contact_height", 0.0))
-    return replace(new, liquid_height=liquid_h, volume=volume, fill_fraction=fill, capacity=container.volume(hmax))
+        if estimate.liquid_height is not None and "liquid" in qr and diag.get("level_source") is None:
+            # The lift's own level: say how the bottom under it was had.
+            how = "measured" if qs.get("bottom") == R.FITTED else "assumed"
+            qr["liquid"] = (f"contact height std {std.get('contact_height', math.inf) * 1e3:.1f} mm; bottom "
+                            f"{new.bottom * 1e3:.3g} mm {how}, meniscus {meniscus * 1e3:g} mm assumed")
+    new = replace(new, quantity_status=qs, quantity_reason=qr, std=std, diagnostics=diag, liquid_height=liquid_h, volume=volume,
+                  fill_fraction=fill, capacity=container.volume(hmax))
+    if volume is not None:
+        std["volume"] = R.liquid_volume_std(new, std.get("bottom", 0.0), std.get("contact_height", 0.0))
+    return replace(new, std=std)

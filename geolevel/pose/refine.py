@@ -64,7 +64,7 @@ from ..errors import DTypeError, InputError
 from ..projection import drawable_polygon
 from ..tolerances import MIN_DEPTH_M
 from ..transforms import as_rigid
-from ..validate import as_bool, as_image, as_instance, as_int, as_items, as_options, as_points, as_scalar
+from ..validate import as_bool, as_camera_image, as_image, as_instance, as_int, as_items, as_options, as_points, as_scalar
 from .initial import PlanePose, plane_frame, plane_motion, pose_on_plane
 from .plane import Plane
 
@@ -905,9 +905,7 @@ def _check_scene(image, camera, plane, options):
         raise DTypeError(f"`plane` must be a geolevel.pose.Plane, got {type(plane).__name__}")
     opt = as_options("options", options, RefineOptions)
     if image is not None:
-        img = as_image("image", image)
-        if img.shape[:2] != (camera.height, camera.width):
-            raise InputError(f"`image` is {img.shape[1]}x{img.shape[0]}, the camera is {camera.width}x{camera.height}")
+        as_camera_image("image", image, camera)
     return opt
 
 

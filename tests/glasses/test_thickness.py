@@ -79,7 +79,7 @@ def test_the_search_stops_below_the_liquid_line():
     # finds lines from its assumed bottom up: assume a thin one).
     est, img = _scene(0.002, 0.002, lift=LiftOptions(meniscus=0.0, bottom=0.002))
     reading = measure_bottom(img, CAM, est)
-    assert reading.status == R.ASSUMED and "no room" in reading.reason
+    assert reading.status == R.ASSUMED and "the liquid line (4.0 mm up) leaves fewer than" in reading.reason
     # Within the range that is left, the liquid line's own edge is not taken for the bottom.
     est, img = _scene(0.005, 0.010)
     reading = measure_bottom(img, CAM, est)
@@ -231,3 +231,57 @@ def test_wall_options_are_checked():
         WallOptions(samples=4)
     with pytest.raises(DTypeError, match="`wall` must be a ThicknessReading"):
         with_thickness(_scene(0.007, 0.05)[0], wall="thin")
+
+
+def test_candidates_outside_the_image_do_not_make_a_peak_stand_out():
+    # The glass's base below the image's bottom: a cut camera sees no inner bottom in noise.
+    est, img = _scene(0.008, 0.05)
+    rng = np.random.default_rng(0)
+    for rows in (376, 380, 384):
+        cut = Camera.from_intrinsics(600, 600, 319.5, 239.5, 640, rows)
+        reading = measure_bottom(rng.integers(100, 140, (rows, 640, 3)).astype(np.uint8), cut, est)
+        assert reading.status == R.ASSUMED and np.isfinite(reading.prominence) or "fewer than" in reading.reason, reading
+
+
+def test_many_points_and_candidates_within_the_limits():
+    est, _ = _scene(0.007, 0.05)
+    img = _rim_ring(est, 0.0025)
+    fine = measure_wall(img, CAM, est, WallOptions(samples=4096, step=2e-5))   # 104,000 points, one remap each
+    assert fine.status == R.FITTED and fine.value == pytest.approx(measure_wall(img, CAM, est).value, abs=0.1e-3)
+    with pytest.raises(InputError, match="more than 2000"):
+        WallOptions(step=1e-6)
+    with pytest.raises(InputError, match="`samples` must be at most"):
+        WallOptions(samples=10_000)
+
+
+def test_an_estimate_without_a_finite_glass_is_named():
+    est, img = _scene(0.007, 0.05)
+    with pytest.raises(InputError, match="`estimate.radius` must be a positive"):
+        measure_wall(img, CAM, replace(est, radius=float("nan")))
+    with pytest.raises(InputError, match="`estimate.camera_from_container` must be a finite"):
+        measure_bottom(img, CAM, replace(est, camera_from_container=np.full((4, 4), np.nan)))
+    with pytest.raises(InputError, match="`estimate.contact_height` must be finite"):
+        measure_bottom(img, CAM, replace(est, contact_height=float("nan")))
+    with pytest.raises(InputError, match="`wall` is fitted but its value"):
+        with_thickness(est, wall=ThicknessReading(R.FITTED, "seen", value=None))
+
+
+def test_a_wall_the_glass_cannot_hold_is_not_applied():
+    # A flared glass on a 4.7 mm base: 7 mm up, where its inner bottom is, a 9 mm wall leaves nothing inside.
+    est, _ = _scene(0.007, 0.05)
+    flared = replace(est, bottom_radius=0.0047)
+    new = with_thickness(flared, wall=ThicknessReading(R.FITTED, "seen", value=0.009, std=0.0003))
+    assert new.wall == flared.wall and new.volume == flared.volume
+    assert new.diagnostics["wall"]["status"] == R.ASSUMED and "cannot hold" in new.diagnostics["wall"]["reason"]
+
+
+def test_a_measured_wall_is_lifted_again_so_the_line_meets_its_inner_radius():
+    bottom, liquid_h = 0.007, 0.05
+    model, lift = _ExactOutline(bottom + liquid_h), LiftOptions(meniscus=0.0)
+    _, img = _scene(bottom, liquid_h, wall=0.0035)
+    on = estimate_glass(_rim_ring(_scene(bottom, liquid_h)[0], 0.0035, image=img), CAM, TABLE, [200, 100, 200, 300],
+                        keypoint_model=model, lift_options=lift, refine_level=False, read_thickness=True)
+    assert on.quantity_status["wall"] == R.FITTED
+    direct = lift_glass(model.evidence, CAM, TABLE, LiftOptions(meniscus=0.0, wall=on.wall))
+    assert on.contact_height == pytest.approx(direct.contact_height, abs=1e-9)
+    assert "measured" in on.quantity_reason["liquid"] or on.quantity_status["bottom"] == R.ASSUMED
