@@ -108,7 +108,7 @@ def run(root, split, plane_source, thickness=True):
             est = lift_glass(ev, frame.camera, plane) if plane is not None else None
             tb = time.perf_counter()
             if thickness and est is not None and est.ok:
-                est = measured_thickness(frame.rgb, frame.camera, est)
+                est = measured_thickness(frame.rgb, frame.camera, plane, ev, est)
             t2 = time.perf_counter()
             final = refine_with_contact_line(frame.rgb, frame.camera, plane, est) if est is not None and est.ok else est
             t3 = time.perf_counter()
