@@ -137,6 +137,34 @@ def as_int(name: str, value, *, minimum: int | None = None) -> int:
     return v
 
 
+def as_range(name: str, value, lowest: float = -math.inf, highest: float = math.inf, bounds: str | None = None) -> tuple[float, float]:
+    """``value`` as a finite ``(low, high)`` pair of floats with ``lowest < low < high < highest``.
+
+    ``bounds`` words the condition in the error (default: from ``lowest`` and ``highest``).
+
+    Examples
+    --------
+    >>> as_range("height_range", [0.03, 0.3], 0.0)
+    (0.03, 0.3)
+    >>> as_range("height_range", (0.3, 0.03), 0.0)
+    Traceback (most recent call last):
+    ...
+    geolevel.errors.InputError: `height_range` must be (low, high) with 0 < low < high, got (0.3, 0.03)
+    """
+    try:
+        pair = () if isinstance(value, (str, bytes)) else tuple(value)
+    except TypeError:
+        pair = ()
+    if len(pair) != 2:
+        raise InputError(f"`{name}` must be a (low, high) pair, got {value!r}")
+    lo, hi = (as_scalar(name, v) for v in pair)
+    if not lowest < lo < hi < highest:
+        if bounds is None:
+            bounds = (f"{lowest:g} < " if lowest > -math.inf else "") + "low < high" + (f" < {highest:g}" if highest < math.inf else "")
+        raise InputError(f"`{name}` must be (low, high) with {bounds}, got {value!r}")
+    return lo, hi
+
+
 def as_size(name: str, value, maximum: int | None = None) -> tuple[int, int]:
     """``value`` as a ``(width, height)`` pair of ints >= 1 (and <= ``maximum`` px a side).
 

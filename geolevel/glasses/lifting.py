@@ -67,7 +67,7 @@ from ..fitting import solve
 from ..physics import meniscus_seen
 from ..pose.initial import plane_frame
 from ..pose.plane import Plane
-from ..validate import as_instance, as_int, as_options, as_scalar, choice
+from ..validate import as_instance, as_int, as_options, as_range, as_scalar, choice
 from . import result as R
 from .evidence import GlassEvidence
 from .model import KEYPOINT_NAMES, casadi_ops, keypoints_3d, spill_keypoints
@@ -178,17 +178,8 @@ class LiftOptions:
             raise InputError(f"`max_axis_angle` must be in (0, pi] (radians), got {self.max_axis_angle}")
         for name, lowest, highest in (("radius_range", 0.0, math.inf), ("height_range", 0.0, math.inf),
                                       ("taper_range", -math.pi / 2, math.pi / 2)):
-            value = getattr(self, name)
-            try:
-                pair = () if isinstance(value, (str, bytes)) else tuple(value)
-            except TypeError:
-                pair = ()
-            if len(pair) != 2:
-                raise InputError(f"`{name}` must be a (low, high) pair, got {value!r}")
-            lo, hi = (as_scalar(name, v) for v in pair)
-            if not lowest < lo < hi < highest:
-                bounds = "0 < low < high" if lowest == 0 else "-pi/2 < low < high < pi/2 (radians)"
-                raise InputError(f"`{name}` must be (low, high) with {bounds}, got {value!r}")
+            bounds = "0 < low < high" if lowest == 0 else "-pi/2 < low < high < pi/2 (radians)"
+            lo, hi = as_range(name, getattr(self, name), lowest, highest, bounds)
             object.__setattr__(self, name, (lo, hi))
         if not self.taper_range[0] <= self.taper_prior <= self.taper_range[1]:
             raise InputError(f"`taper_prior` must be within `taper_range` {self.taper_range}, got {self.taper_prior}")

@@ -14,6 +14,7 @@ Examples
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from .evidence import GlassEvidence
 from .keypoints import KeypointOptions, detect_keypoints, is_stemmed
 from .lifting import WEAK_LIQUID_CONFIDENCE, LiftOptions, lift_glass
 from .result import GlassEstimate, failure
-from .thickness import BottomOptions, WallOptions
+from .thickness import BottomOptions, WallOptions, measure_bottom, measure_wall, with_thickness
 
 #: Level hypotheses kept this far (m) below the lifted rim: the lifted height is ~1.5 % off (1-2 mm)
 #: and the rim's own edges are 1-3 mm thick, so the estimator's 1.5 mm default lets the rim win.
@@ -62,8 +63,6 @@ def refine_with_contact_line(image, camera: Camera, plane: Plane, est: GlassEsti
     >>> refine_with_contact_line(None, cam, Plane([0, -1, 0], 0.2), failure("no_glass", "none")).status
     'no_glass'
     """
-    from dataclasses import replace
-
     from ..estimate import estimate_level
     from ..estimate.hypotheses import seen_offset
     from ..estimate.options import EstimatorOptions
@@ -142,10 +141,6 @@ def measured_thickness(image, camera: Camera, plane: Plane, evidence: GlassEvide
     >>> measured_thickness(np.zeros((120, 160, 3), np.uint8), cam, Plane([0, -1, 0], 0.2), GlassEvidence(no.keypoints), no).status
     'no_glass'
     """
-    from dataclasses import replace
-
-    from .thickness import measure_bottom, measure_wall, with_thickness
-
     if not est.ok:
         return est
     wall = measure_wall(image, camera, est, wall_options)

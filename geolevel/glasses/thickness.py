@@ -46,7 +46,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..fitting import parabolic_peaks
-from ..validate import as_camera_image, as_instance, as_int, as_options, as_scalar
+from ..validate import as_camera_image, as_instance, as_int, as_options, as_range, as_scalar
 from . import result as R
 from .lifting import liquid_from_contact
 from .result import GlassEstimate
@@ -63,16 +63,6 @@ MIN_PROFILE = 5
 #: Bottom (m) of the reference frustum whose liquid heights place the candidate inner bottoms:
 #: below every candidate, above the outer bottom.
 _REFERENCE_BOTTOM = 0.5e-3
-
-
-def _range(name, value, lowest):
-    try:
-        lo, hi = (as_scalar(name, v) for v in value)
-    except (TypeError, ValueError):
-        raise InputError(f"`{name}` must be a (low, high) pair of metres, got {value!r}") from None
-    if not lowest < lo < hi:
-        raise InputError(f"`{name}` must be (low, high) with {lowest:g} < low < high (m), got {value!r}")
-    return lo, hi
 
 
 def _check_count(search_range, step):
@@ -127,7 +117,7 @@ class WallOptions:
         object.__setattr__(self, "samples", as_int("samples", self.samples, minimum=8))
         if self.samples > MAX_SAMPLES:
             raise InputError(f"`samples` must be at most {MAX_SAMPLES}, got {self.samples}")
-        object.__setattr__(self, "search_range", _range("search_range", self.search_range, 0.0))
+        object.__setattr__(self, "search_range", as_range("search_range", self.search_range, 0.0, bounds="0 < low < high (m)"))
         _check_count(self.search_range, self.step)
         try:
             a0, a1 = (as_scalar("arc", v) for v in self.arc)
@@ -183,7 +173,7 @@ class BottomOptions:
             object.__setattr__(self, name, as_scalar(name, getattr(self, name), positive=True))
         object.__setattr__(self, "liquid_margin", as_scalar("liquid_margin", self.liquid_margin, nonnegative=True))
         object.__setattr__(self, "min_points", as_int("min_points", self.min_points, minimum=3))
-        object.__setattr__(self, "search_range", _range("search_range", self.search_range, _REFERENCE_BOTTOM))
+        object.__setattr__(self, "search_range", as_range("search_range", self.search_range, _REFERENCE_BOTTOM, bounds=f"{_REFERENCE_BOTTOM:g} < low < high (m)"))
         _check_count(self.search_range, self.step)
 
 
